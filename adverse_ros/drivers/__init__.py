@@ -1,0 +1,1 @@
+"""Drivers: the expert (ground truth) and the end-to-end networks (camera only)."""
