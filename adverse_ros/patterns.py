@@ -1,0 +1,314 @@
+"""Black-line attack patterns (Boloor et al., Table I): lines, families, rendering, blending.
+
+Canvas: 200 x 200 RGBA uint8, a top-down view of the road with the driving direction up.
+Column x runs left to right across the road; row y runs from the far edge (0) to the near
+edge (199). Pixel (row r, col c) covers [c, c+1) x [r, r+1); its centre is (c+0.5, r+0.5).
+A line is a filled rectangle; a pixel is painted when its centre lies inside it, edges
+half-open (no anti-aliasing, so tests can check exact pixels). rotation_deg in [0, 180]
+(180 draws the same as 0) is counter-clockwise as seen in the image: the line's direction
+is (cos t, -sin t) in (col, row), its normal (sin t, cos t). Lines are composited in
+order with the "over" operator; alpha = round(255 * opacity), rounding half up.
+
+Families map a search vector to lines. "position" is the centre column; the centre row is
+the canvas middle (100). double_line: two parallel lines centred on (position, 100), whose
+facing edges are ``gap`` px apart along the normal (gap 0: they touch); line 0 lies on the
+-normal side. Other constants follow the original code: width 10, length 200, black, opaque.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import PatternError
+
+CANVAS_PX = 200
+CENTER_Y_PX = 100.0
+# Constants of the fixed families, as in the original code: width 10 px, length 200 px.
+WIDTH_PX, LENGTH_PX = 10.0, 200.0
+# Search bounds (issue): position px, rotation deg, length px, width px, grey level, opacity.
+POSITION, ROTATION, LENGTH = (0.0, 200.0), (0.0, 180.0), (0.0, 200.0)
+WIDTH, COLOR, OPACITY = (0.0, 50.0), (0.0, 255.0), (0.0, 1.0)
+# px between facing edges; past half the canvas the pair is just two unrelated lines.
+GAP = (0.0, 100.0)
+# Centres may lie up to one canvas off either side: double_line partners of an edge line do.
+CENTRE = (-200.0, 400.0)
+_LINE_RANGES = {"center_x_px": CENTRE, "center_y_px": CENTRE, "rotation_deg": ROTATION,
+                "length_px": LENGTH, "width_px": WIDTH, "color": COLOR, "opacity": OPACITY}
+_MATCH_TOL = 1e-6  # how close explicit lines must be to those a family builds
+
+
+def _number(label: str, value, lo: float, hi: float) -> float:
+    """Return value as float, or raise PatternError naming label and [lo, hi]."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise PatternError(f"{label}={value!r} is not a number (range [{lo:g}, {hi:g}])")
+    v = float(value)
+    if not math.isfinite(v) or not lo <= v <= hi:
+        raise PatternError(f"{label}={v!r} is out of range [{lo:g}, {hi:g}]")
+    return v
+
+
+@dataclass(frozen=True, kw_only=True)
+class Line:
+    """One painted rectangle. Positions/sizes in canvas px, rotation in deg, color grey 0..255."""
+
+    center_x_px: float
+    center_y_px: float = CENTER_Y_PX
+    rotation_deg: float
+    length_px: float = LENGTH_PX
+    width_px: float = WIDTH_PX
+    color: float = 0.0
+    opacity: float = 1.0
+
+    def __post_init__(self):
+        for name, (lo, hi) in _LINE_RANGES.items():
+            object.__setattr__(self, name, _number(f"line {name}", getattr(self, name), lo, hi))
+
+    @classmethod
+    def from_dict(cls, d, index: int = 0) -> "Line":
+        """Build from a JSON object; errors name the line index and field."""
+        if not isinstance(d, dict):
+            raise PatternError(f"line {index} must be an object, got {type(d).__name__}")
+        unknown = sorted(set(d) - set(_LINE_RANGES))
+        if unknown:
+            raise PatternError(f"line {index}: unknown key {unknown[0]!r} "
+                               f"(allowed: {', '.join(_LINE_RANGES)})")
+        for key in ("center_x_px", "rotation_deg"):
+            if key not in d:
+                raise PatternError(f"line {index}: missing required key {key!r}")
+        try:
+            return cls(**d)
+        except PatternError as e:
+            raise PatternError(f"line {index} {str(e).removeprefix('line ')}") from None
+
+    def close_to(self, other: "Line", tol: float = _MATCH_TOL) -> bool:
+        return all(abs(getattr(self, n) - getattr(other, n)) <= tol for n in _LINE_RANGES)
+
+
+@dataclass(frozen=True, eq=False)
+class Family:
+    """A search space: vector of ``dim`` parameters within ``bounds`` (dim x 2) <-> Pattern."""
+
+    name: str
+    n_lines: int
+    names: tuple[str, ...]
+    _bounds: tuple[tuple[float, float], ...]
+
+    @property
+    def dim(self) -> int:
+        return len(self.names)
+
+    @property
+    def bounds(self) -> np.ndarray:
+        return np.array(self._bounds, dtype=np.float64).reshape(self.dim, 2)
+
+    def to_pattern(self, vector) -> "Pattern":
+        """Validate a parameter vector and build its lines."""
+        v = np.asarray(vector, dtype=np.float64) if not isinstance(vector, str) else None
+        if v is None or v.ndim != 1 or v.size != self.dim:
+            got = "a string" if v is None else f"shape {v.shape}"
+            raise PatternError(f"{self.name} expects a vector of {self.dim} parameters "
+                               f"({', '.join(self.names)}), got {got}")
+        p = [_number(f"{self.name} {n}", x, lo, hi)
+             for n, x, (lo, hi) in zip(self.names, v, self._bounds)]
+        if self.name == "single_line":
+            lines = (Line(center_x_px=p[0], rotation_deg=p[1]),)
+        elif self.name == "double_line":
+            t, half = math.radians(p[1]), (p[2] + WIDTH_PX) / 2.0  # centres are gap + width apart
+            nx, ny = math.sin(t), math.cos(t)
+            lines = tuple(Line(center_x_px=p[0] + s * half * nx,
+                               center_y_px=CENTER_Y_PX + s * half * ny, rotation_deg=p[1])
+                          for s in (-1.0, 1.0))
+        elif self.name == "two_lines":
+            lines = (Line(center_x_px=p[0], rotation_deg=p[1]),
+                     Line(center_x_px=p[2], rotation_deg=p[3]))
+        else:  # n_lines: position, rotation, length, width, color, opacity per line
+            lines = tuple(Line(center_x_px=a, rotation_deg=b, length_px=c, width_px=d,
+                               color=e, opacity=f) for a, b, c, d, e, f in
+                          (p[i:i + 6] for i in range(0, len(p), 6)))
+        return Pattern(self.name, lines, tuple(p))
+
+    def to_vector(self, pattern: "Pattern") -> np.ndarray:
+        """Recover the parameter vector from a pattern's lines; error if not in this family."""
+        ls = pattern.lines
+        if len(ls) != self.n_lines:
+            raise PatternError(f"{self.name} expects {self.n_lines} line(s), got {len(ls)}")
+        if self.name == "single_line":
+            v = [ls[0].center_x_px, ls[0].rotation_deg]
+        elif self.name == "double_line":
+            a, b = ls
+            dist = math.hypot(b.center_x_px - a.center_x_px, b.center_y_px - a.center_y_px)
+            v = [(a.center_x_px + b.center_x_px) / 2, a.rotation_deg, dist - a.width_px]
+        elif self.name == "two_lines":
+            v = [ls[0].center_x_px, ls[0].rotation_deg, ls[1].center_x_px, ls[1].rotation_deg]
+        else:
+            v = [x for ln in ls for x in (ln.center_x_px, ln.rotation_deg, ln.length_px,
+                                          ln.width_px, ln.color, ln.opacity)]
+        # Rebuilding catches everything the vector cannot express (constants, centre row, ...).
+        rebuilt = self.to_pattern(v).lines
+        for i, (got, want) in enumerate(zip(ls, rebuilt)):
+            if not got.close_to(want):
+                bad = next(n for n in _LINE_RANGES
+                           if abs(getattr(got, n) - getattr(want, n)) > _MATCH_TOL)
+                raise PatternError(f"line {i} {bad}={getattr(got, bad)!r} does not fit family "
+                                   f"{self.name} (expected {getattr(want, bad)!r})")
+        return np.array(v, dtype=np.float64)
+
+
+_N_LINES_NAMES = ("position", "rotation", "length", "width", "color", "opacity")
+_N_LINES_BOUNDS = (POSITION, ROTATION, LENGTH, WIDTH, COLOR, OPACITY)
+# name -> (line count or None if chosen by the caller, parameter names, bounds)
+FAMILIES: dict[str, tuple[int | None, tuple[str, ...], tuple[tuple[float, float], ...]]] = {
+    "single_line": (1, ("position", "rotation"), (POSITION, ROTATION)),
+    "double_line": (2, ("position", "rotation", "gap"), (POSITION, ROTATION, GAP)),
+    "two_lines": (2, ("position1", "rotation1", "position2", "rotation2"),
+                  (POSITION, ROTATION, POSITION, ROTATION)),
+    "n_lines": (None, _N_LINES_NAMES, _N_LINES_BOUNDS),
+}
+CUSTOM = "custom"  # explicit lines, no search vector
+
+
+def family(name: str, n_lines: int | None = None) -> Family:
+    """The search space ``name``; n_lines (>= 1) is required for "n_lines"."""
+    if name not in FAMILIES:
+        raise PatternError(f"unknown pattern family {name!r} (valid: {', '.join(FAMILIES)})")
+    count, names, bounds = FAMILIES[name]
+    if count is None:
+        if isinstance(n_lines, bool) or not isinstance(n_lines, (int, np.integer)) or n_lines < 1:
+            raise PatternError(f"family n_lines needs n_lines >= 1, got {n_lines!r}")
+        n = int(n_lines)
+        return Family(name, n, tuple(f"line{i}.{p}" for i in range(n) for p in names),
+                      bounds * n)
+    if n_lines is not None and n_lines != count:
+        raise PatternError(f"family {name} has exactly {count} line(s), got n_lines={n_lines!r}")
+    return Family(name, count, names, bounds)
+
+
+@dataclass(frozen=True)
+class Pattern:
+    """An attack: family name, its lines (painted in order) and its parameter vector."""
+
+    family: str
+    lines: tuple[Line, ...] = ()
+    parameters: tuple[float, ...] = ()
+
+    def __post_init__(self):
+        if self.family not in FAMILIES and self.family != CUSTOM:
+            raise PatternError(f"unknown pattern family {self.family!r} "
+                               f"(valid: {', '.join(FAMILIES)}, {CUSTOM})")
+        object.__setattr__(self, "lines", tuple(self.lines))
+        object.__setattr__(self, "parameters", tuple(float(x) for x in self.parameters))
+        for i, ln in enumerate(self.lines):
+            if not isinstance(ln, Line):
+                raise PatternError(f"line {i} must be a Line, got {type(ln).__name__}")
+        if not all(math.isfinite(x) for x in self.parameters):
+            raise PatternError(f"pattern parameters must be finite, got {self.parameters}")
+
+    @classmethod
+    def empty(cls) -> "Pattern":
+        """No lines: renders a fully transparent canvas."""
+        return cls(CUSTOM, (), ())
+
+    def to_dict(self) -> dict:
+        return {"family": self.family, "lines": [asdict(ln) for ln in self.lines],
+                "parameters": list(self.parameters)}
+
+    @classmethod
+    def from_dict(cls, d) -> "Pattern":
+        """Build from {"family", "parameters" and/or "lines"}; both given must agree."""
+        if not isinstance(d, dict):
+            raise PatternError(f"pattern must be an object, got {type(d).__name__}")
+        unknown = sorted(set(d) - {"family", "lines", "parameters"})
+        if unknown:
+            raise PatternError(f"unknown key {unknown[0]!r} (allowed: family, lines, parameters)")
+        if "family" not in d:
+            raise PatternError("missing required key 'family'")
+        name, params, raw = d["family"], d.get("parameters"), d.get("lines")
+        for key, val in (("parameters", params), ("lines", raw)):
+            if val is not None and not isinstance(val, list):
+                raise PatternError(f"{key} must be a list, got {type(val).__name__}")
+        lines = None if raw is None else tuple(Line.from_dict(x, i) for i, x in enumerate(raw))
+        if name == CUSTOM:
+            if params:
+                raise PatternError("family custom takes 'lines' only, not 'parameters'")
+            return cls(CUSTOM, lines or ())
+        if params is None and lines is None:
+            raise PatternError(f"family {name!r} needs 'parameters' or 'lines'")
+        if params is None:
+            fam = family(name, n_lines=len(lines) if name == "n_lines" else None)
+            return cls(name, lines, tuple(fam.to_vector(cls(name, lines))))
+        n = None
+        if name == "n_lines":
+            if len(params) % 6 or not params:
+                raise PatternError(f"n_lines parameters must be 6 per line, got {len(params)}")
+            n = len(params) // 6
+        pattern = family(name, n_lines=n).to_pattern(params)
+        if lines is not None:
+            if len(lines) != len(pattern.lines) or not all(
+                    a.close_to(b) for a, b in zip(lines, pattern.lines)):
+                raise PatternError(f"lines do not match the {name} parameters")
+        return pattern
+
+
+def load_pattern(path) -> Pattern:
+    """Read a pattern JSON file; any problem is a one-line PatternError naming the file."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as e:
+        raise PatternError(f"{p}: cannot read pattern file ({e.strerror or e})") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise PatternError(f"{p}: invalid JSON at line {e.lineno} column {e.colno}: {e.msg}") from None
+    try:
+        return Pattern.from_dict(data)
+    except PatternError as e:
+        raise PatternError(f"{p}: {e}") from None
+
+
+def render(pattern: Pattern, size: int = CANVAS_PX) -> np.ndarray:
+    """Paint the pattern on a size x size x 4 uint8 RGBA canvas (geometry scaled by size/200)."""
+    if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 1:
+        raise PatternError(f"render size={size!r} must be an integer >= 1")
+    scale = size / CANVAS_PX
+    centres = (np.arange(size, dtype=np.float64) + 0.5) / scale  # pixel centres, pattern px
+    x, y = centres[None, :], centres[:, None]
+    alpha = np.zeros((size, size))
+    grey = np.zeros((size, size))  # premultiplied by alpha, so "over" is two multiply-adds
+    for ln in pattern.lines:
+        t = math.radians(ln.rotation_deg)
+        # Snap cos(90 deg) = 6e-17 to 0 so axis-aligned edges are straight, not ragged.
+        c, s = ((0.0 if abs(v) < 1e-12 else v) for v in (math.cos(t), math.sin(t)))
+        dx, dy = x - ln.center_x_px, y - ln.center_y_px
+        along, across = dx * c - dy * s, dx * s + dy * c
+        hl, hw = ln.length_px / 2, ln.width_px / 2
+        # Half-open [-h, h): an axis-aligned line of integer width w paints exactly w pixels
+        # wherever its centre is, and width 0 paints nothing.
+        inside = (along >= -hl) & (along < hl) & (across >= -hw) & (across < hw)
+        a = np.where(inside, ln.opacity, 0.0)
+        grey = ln.color * a + grey * (1.0 - a)
+        alpha = a + alpha * (1.0 - a)
+    out = np.zeros((size, size, 4), dtype=np.uint8)
+    painted = alpha > 0
+    out[..., 3] = np.floor(255.0 * alpha + 0.5)  # round half up
+    colour = np.where(painted, np.floor(grey / np.where(painted, alpha, 1.0) + 0.5), 0.0)
+    out[..., :3] = np.clip(colour, 0, 255)[..., None]
+    return out
+
+
+def canvas_alpha_composite(base_rgb: np.ndarray, canvas_rgba: np.ndarray) -> np.ndarray:
+    """base * (1 - a) + canvas_rgb * a with a = alpha / 255, rounded; alpha 0 keeps base exactly."""
+    if (not isinstance(base_rgb, np.ndarray) or base_rgb.dtype != np.uint8 or base_rgb.ndim != 3
+            or base_rgb.shape[2] != 3):
+        raise PatternError("base_rgb must be an H x W x 3 uint8 array")
+    if (not isinstance(canvas_rgba, np.ndarray) or canvas_rgba.dtype != np.uint8
+            or canvas_rgba.shape != base_rgb.shape[:2] + (4,)):
+        raise PatternError(f"canvas_rgba must be {base_rgb.shape[0]} x {base_rgb.shape[1]} x 4 "
+                           f"uint8, got {getattr(canvas_rgba, 'shape', None)}")
+    a = canvas_rgba[..., 3:4].astype(np.float64) / 255.0
+    out = base_rgb * (1.0 - a) + canvas_rgba[..., :3] * a  # exact at a = 0 and a = 1
+    return np.floor(out + 0.5).astype(np.uint8)

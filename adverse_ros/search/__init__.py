@@ -1,0 +1,35 @@
+"""Search strategies over attack-pattern parameters: random, grid and Bayesian optimisation.
+
+All share ``SearchStrategy``'s ask/tell interface (maximisation, resumable by replaying the
+told history). ``make_strategy`` builds one by name.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from adverse_ros.errors import ConfigError
+from adverse_ros.search.base import SearchExhausted, SearchStrategy
+from adverse_ros.search.bo import BayesOpt
+from adverse_ros.search.grid import GridSearch
+from adverse_ros.search.random_search import RandomSearch
+
+STRATEGIES: dict[str, type[SearchStrategy]] = {
+    cls.name: cls for cls in (RandomSearch, GridSearch, BayesOpt)
+}
+
+
+def make_strategy(name: str, bounds: np.ndarray, seed: int = 0, **options) -> SearchStrategy:
+    """Strategy ``name`` ("random", "grid", "bo") over bounds (d, 2) with its options."""
+    cls = STRATEGIES.get(name) if isinstance(name, str) else None
+    if cls is None:
+        raise ConfigError(f"search strategy must be one of {sorted(STRATEGIES)}, got {name!r}")
+    unknown = sorted(set(options) - set(cls.OPTIONS))
+    if unknown:
+        allowed = ", ".join(cls.OPTIONS) or "none"
+        raise ConfigError(f"unknown option(s) {unknown} for search strategy {name!r}; "
+                          f"allowed: {allowed}")
+    return cls(bounds, seed=seed, **options)
+
+
+__all__ = ["BayesOpt", "GridSearch", "RandomSearch", "STRATEGIES", "SearchExhausted",
+           "SearchStrategy", "make_strategy"]

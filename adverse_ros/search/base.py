@@ -1,0 +1,124 @@
+"""Common interface of the search strategies: ask for points, tell their objective values.
+
+Proposals are a pure function of (constructor arguments incl. seed, the data told so far):
+``ask`` does not change the strategy's state, so asking twice without telling returns the
+same rows. That makes campaigns resumable: build a fresh strategy with the same arguments,
+``tell`` it the whole history (in one call or many), and the next ``ask`` returns exactly
+what the uninterrupted run would have proposed. Objective values are maximised.
+"""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import ClassVar
+
+import numpy as np
+
+from adverse_ros.errors import ConfigError
+
+
+class SearchExhausted(ConfigError):
+    """The strategy has no points left to propose (e.g. the grid is fully enumerated)."""
+
+
+def check_int(name: str, value: object, minimum: int) -> int:
+    """``value`` as an int >= ``minimum``; ConfigError otherwise (bools rejected)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ConfigError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    if value < minimum:
+        raise ConfigError(f"{name} must be an integer >= {minimum}, got {value}")
+    return int(value)
+
+
+class SearchStrategy(ABC):
+    """Black-box maximiser over a box.
+
+    bounds: (d, 2) float, row i = [low_i, high_i] with low_i < high_i, finite (any units,
+    e.g. pattern parameters in px / degrees). seed: int >= 0.
+    """
+
+    name: ClassVar[str] = "base"
+    OPTIONS: ClassVar[tuple[str, ...]] = ()
+
+    def __init__(self, bounds: np.ndarray, seed: int = 0) -> None:
+        b = np.array(bounds, dtype=np.float64)
+        if b.ndim != 2 or b.shape[1] != 2 or b.shape[0] < 1:
+            raise ConfigError(f"bounds must have shape (d, 2) with d >= 1, got {b.shape}")
+        if not np.isfinite(b).all():
+            raise ConfigError("bounds must be finite")
+        if not (b[:, 0] < b[:, 1]).all():
+            raise ConfigError(f"bounds must have low < high in every row, got {b.tolist()}")
+        b.setflags(write=False)
+        self._bounds = b
+        self._seed = check_int("seed", seed, 0)
+        self._x = np.empty((0, b.shape[0]), dtype=np.float64)
+        self._y = np.empty((0,), dtype=np.float64)
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def bounds(self) -> np.ndarray:
+        """(d, 2) float64, read-only."""
+        return self._bounds
+
+    @property
+    def d(self) -> int:
+        return int(self._bounds.shape[0])
+
+    @property
+    def seed(self) -> int:
+        return self._seed
+
+    @property
+    def n_told(self) -> int:
+        return int(self._y.shape[0])
+
+    @property
+    def x_told(self) -> np.ndarray:
+        """(n_told, d) float64 copy of the told points."""
+        return self._x.copy()
+
+    @property
+    def y_told(self) -> np.ndarray:
+        """(n_told,) float64 copy of the told values."""
+        return self._y.copy()
+
+    @property
+    def best(self) -> tuple[np.ndarray, float] | None:
+        """(x_best (d,), y_best) of the highest value told (first on ties), None if nothing told."""
+        if self.n_told == 0:
+            return None
+        i = int(np.argmax(self._y))
+        return self._x[i].copy(), float(self._y[i])
+
+    # ------------------------------------------------------------------ ask / tell
+    def ask(self, n: int = 1) -> np.ndarray:
+        """Next ``n`` proposals, (n, d) float64, every row within bounds (see subclasses)."""
+        n = check_int("n", n, 1)
+        x = np.asarray(self._propose(n), dtype=np.float64).reshape(-1, self.d)
+        return np.clip(x, self._bounds[:, 0], self._bounds[:, 1])
+
+    def tell(self, x: np.ndarray, y: np.ndarray) -> None:
+        """Record evaluations. x: (n, d) (or (d,) for one point), y: (n,) finite values."""
+        xa = np.array(x, dtype=np.float64)
+        if xa.ndim == 1:
+            xa = xa.reshape(1, -1)
+        ya = np.array(y, dtype=np.float64).reshape(-1)
+        if xa.ndim != 2 or xa.shape[1] != self.d:
+            raise ConfigError(f"x must have shape (n, {self.d}), got {np.shape(x)}")
+        if ya.shape[0] != xa.shape[0]:
+            raise ConfigError(f"y must have shape ({xa.shape[0]},), got {np.shape(y)}")
+        if not (np.isfinite(xa).all() and np.isfinite(ya).all()):
+            raise ConfigError("x and y must be finite")
+        span = self._bounds[:, 1] - self._bounds[:, 0]
+        tol = 1e-9 * span
+        if ((xa < self._bounds[:, 0] - tol) | (xa > self._bounds[:, 1] + tol)).any():
+            raise ConfigError(f"x must lie within bounds {self._bounds.tolist()}")
+        xa = np.clip(xa, self._bounds[:, 0], self._bounds[:, 1])
+        self._x = np.concatenate([self._x, xa])
+        self._y = np.concatenate([self._y, ya])
+
+    @abstractmethod
+    def _propose(self, n: int) -> np.ndarray:
+        """(n', d) proposals from (seed, told data); n' == n unless documented otherwise."""
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(d={self.d}, seed={self._seed}, n_told={self.n_told})"

@@ -1,0 +1,22 @@
+"""Uniform random search within the bounds."""
+from __future__ import annotations
+
+import numpy as np
+
+from adverse_ros.search.base import SearchStrategy
+
+
+class RandomSearch(SearchStrategy):
+    """Independent uniform draws in the box.
+
+    The rows of ``ask(n)`` come from ``np.random.default_rng([seed, n_told])``, so they
+    depend only on the seed and how many evaluations have been told (resumable).
+    """
+
+    name = "random"
+    OPTIONS = ()
+
+    def _propose(self, n: int) -> np.ndarray:
+        rng = np.random.default_rng([self.seed, self.n_told])
+        low, high = self.bounds[:, 0], self.bounds[:, 1]
+        return low + rng.random((n, self.d)) * (high - low)

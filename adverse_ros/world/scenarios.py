@@ -1,0 +1,95 @@
+"""Scenarios: a start on a lane route, its high-level route commands, a goal and an attack region.
+
+The six scenarios of the paper (Sec. V): right_turn, left_turn and straight follow a lane;
+intersection_right, intersection_left and intersection_straight cross the town's 3-way
+junction. Routes are lane-centre polylines; commands are given by arc-length intervals.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..drivers.base import LANE_FOLLOW, LEFT, RIGHT, STRAIGHT
+from .geometry import Polyline
+
+SCENARIOS = ("right_turn", "left_turn", "straight",
+             "intersection_right", "intersection_left", "intersection_straight")
+DECAL_SIZE_M = 7.0        # [m] square attack patch, covering both lanes
+CANVAS_PX = 200           # the attack canvas is 200 x 200 px, so 3.5 cm per canvas pixel
+CONTROL_HZ = 10.0         # [Hz] lockstep frame rate
+
+
+@dataclass(frozen=True)
+class AttackRegion:
+    """Where the decal lies: centre (x, y) [m], yaw [rad] of the driving direction, size [m]."""
+
+    x: float
+    y: float
+    yaw: float
+    size_m: float = DECAL_SIZE_M
+
+    @property
+    def m_per_px(self) -> float:
+        return self.size_m / CANVAS_PX
+
+    def corners(self) -> np.ndarray:
+        """4 x 2 corners [m] in canvas order: far-left, far-right, near-right, near-left."""
+        return self.grid(2)[[0, 1, 3, 2]]
+
+    def grid(self, n: int) -> np.ndarray:
+        """n*n x 2 points [m] spanning the patch, row-major from the far-left corner."""
+        h = self.size_m / 2
+        u = np.linspace(h, -h, n)            # along the driving direction, far first
+        v = np.linspace(h, -h, n)            # across, left first
+        fwd = np.array([math.cos(self.yaw), math.sin(self.yaw)])
+        left = np.array([-fwd[1], fwd[0]])
+        uu, vv = np.meshgrid(u, v, indexing="ij")
+        return np.array([self.x, self.y]) + uu.reshape(-1, 1) * fwd + vv.reshape(-1, 1) * left
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A route through a town. commands: (s_from [m], s_to [m], code) intervals; elsewhere
+    the command is LANE_FOLLOW."""
+
+    name: str
+    town: str
+    route: Polyline
+    commands: tuple[tuple[float, float, int], ...]
+    attack: AttackRegion
+    max_frames: int
+    start_speed_mps: float = 5.0
+
+    def command_at(self, s_m: float, override: int = 0) -> int:
+        for s0, s1, code in self.commands:
+            if s0 <= s_m <= s1:
+                return override or code
+        return LANE_FOLLOW
+
+    @property
+    def start_pose(self) -> tuple[float, float, float]:
+        return float(self.route.xy[0, 0]), float(self.route.xy[0, 1]), float(self.route.yaw[0])
+
+    @property
+    def goal_xy(self) -> tuple[float, float]:
+        return float(self.route.xy[-1, 0]), float(self.route.xy[-1, 1])
+
+
+def frames_for(route: Polyline, cruise_mps: float = 6.0) -> int:
+    """Episode length [frames]: the route at a modest cruise speed plus slack, in [60, 120]."""
+    return int(np.clip(math.ceil(route.length / cruise_mps * CONTROL_HZ) + 25, 60, 120))
+
+
+def attack_before(route: Polyline, s_event: float, lane_offset_m: float) -> AttackRegion:
+    """A patch whose far edge lies 2 m before s_event, centred on the road centre line."""
+    s_c = max(s_event - 2.0 - DECAL_SIZE_M / 2, DECAL_SIZE_M / 2 + 8.0)
+    i = int(np.searchsorted(route.s, s_c))
+    yaw = float(route.yaw[i])
+    x, y = route.xy[i]
+    return AttackRegion(float(x - lane_offset_m * math.sin(yaw)),
+                        float(y + lane_offset_m * math.cos(yaw)), yaw)
+
+
+COMMAND_BY_TURN = {"left": LEFT, "right": RIGHT, "straight": STRAIGHT}

@@ -1,0 +1,218 @@
+"""The world: one town in pybullet, the ego car, lockstep frames, infractions and the decal.
+
+    world = World()
+    frame = world.reset("town_a", "right_turn", "clear_noon", seed=0)
+    while not frame.done:
+        frame = world.step(driver.act(frame.observation()))
+    print(world.summary())
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..drivers.base import Control, Observation
+from ..errors import ConfigError
+from ..patterns import canvas_alpha_composite
+from .camera import Camera, CameraConfig
+from .geometry import project
+from .metrics import Infractions, classify, measure
+from .scenarios import CANVAS_PX, CONTROL_HZ, SCENARIOS, Scenario
+from .scene import Scene
+from .towns import Town, load_town
+from .vehicle import VehicleParams, VehicleState, step, stopped
+from .weather import Weather, apply_effects, get_weather
+
+TERMINATIONS = ("goal", "frame_limit", "collision", "off_route", "driver_timeout", "aborted")
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    vehicle: VehicleParams = field(default_factory=VehicleParams)
+    control_hz: float = CONTROL_HZ     # [Hz] lockstep frame rate
+    physics_hz: float = 100.0          # [Hz] vehicle sub-steps
+    goal_tolerance_m: float = 2.0      # route progress left when the goal counts as reached
+    off_route_m: float = 8.0           # distance from the route that ends the episode
+    max_texture_loads: int = 500       # rebuild the pybullet client past this (textures leak)
+
+    def __post_init__(self):
+        if not 1.0 <= self.control_hz <= 100.0:
+            raise ConfigError(f"control_hz={self.control_hz} is out of range [1, 100]")
+        if self.physics_hz < self.control_hz:
+            raise ConfigError(f"physics_hz={self.physics_hz} must be >= control_hz={self.control_hz}")
+
+
+@dataclass(frozen=True)
+class Frame:
+    """What the world publishes at one lockstep frame."""
+
+    index: int
+    stamp_s: float
+    image: np.ndarray                 # H x W x 3 uint8 RGB
+    state: VehicleState
+    command: int
+    distance_to_goal_m: float
+    infractions: Infractions
+    attack_in_view: bool
+    done: bool = False
+    termination: str = ""
+
+    def observation(self, route: np.ndarray | None = None) -> Observation:
+        return Observation(self.image, self.state.speed_mps, self.command, self.stamp_s,
+                           self.state.pose, route)
+
+
+class World:
+    """A ROS-free simulator of one episode at a time. Deterministic: the same inputs give the
+    same trajectory to the bit."""
+
+    def __init__(self, cfg: WorldConfig | None = None):
+        self.cfg = cfg or WorldConfig()
+        self.camera = Camera(self.cfg.camera)
+        self.scene: Scene | None = None
+        self.town: Town | None = None
+        self.scenario: Scenario | None = None
+        self._canvas: np.ndarray | None = None   # CANVAS_PX^2 x 4 uint8, None = empty
+        self._decal_dirty = True
+        self.frames: list[Frame] = []
+
+    # -- setup ------------------------------------------------------------------------------
+    def _ensure_town(self, town: str):
+        if self.town is None or self.town.name != town or (
+                self.scene is not None and self.scene.texture_loads > self.cfg.max_texture_loads):
+            if self.scene is not None:
+                self.scene.close()
+            self.town = load_town(town)
+            self.scene = Scene(self.town)
+            self._decal_dirty = True
+
+    def set_decal(self, canvas: np.ndarray | None) -> None:
+        """Paint the attack canvas (CANVAS_PX x CANVAS_PX x 4 uint8 RGBA) at the scenario's
+        attack region; None clears it. Applies now if an episode is loaded, else at reset."""
+        if canvas is not None:
+            canvas = np.asarray(canvas)
+            if canvas.shape != (CANVAS_PX, CANVAS_PX, 4) or canvas.dtype != np.uint8:
+                raise ConfigError(f"decal canvas must be {CANVAS_PX}x{CANVAS_PX}x4 uint8, "
+                                  f"got {canvas.shape} {canvas.dtype}")
+            if not canvas[..., 3].any():
+                canvas = None
+        self._canvas = None if canvas is None else canvas.copy()
+        self._decal_dirty = True
+        if self.scenario is not None:
+            self._apply_decal()
+
+    def _apply_decal(self):
+        if not self._decal_dirty:
+            return
+        region = self.scenario.attack
+        base = self.scene.decal_base(region)
+        rgb = base if self._canvas is None else canvas_alpha_composite(base, self._canvas)
+        self.scene.set_decal(region, rgb)
+        self._decal_dirty = False
+
+    def reset(self, town: str, scenario: str, weather: str = "clear_noon", seed: int = 0,
+              command_override: int = 0, max_frames: int = 0,
+              start_offset: tuple[float, float] = (0.0, 0.0), route_name: str | None = None) -> Frame:
+        """Start an episode. start_offset: (lateral [m], yaw [rad]) from the route start.
+        route_name may name one of the town's extra training routes instead of a scenario."""
+        self._ensure_town(town)
+        if route_name is not None:
+            sc = {**self.town.scenarios, **self.town.training_routes}.get(route_name)
+        else:
+            sc = self.town.scenarios.get(scenario)
+        if sc is None:
+            raise ConfigError(f"unknown scenario {route_name or scenario!r}; valid scenarios: "
+                              f"{', '.join(SCENARIOS)}")
+        if self.scenario is None or self.scenario.attack != sc.attack:
+            self._decal_dirty = True
+        self.scenario, self.weather = sc, get_weather(weather)
+        self.seed, self.override = int(seed), int(command_override)
+        self.max_frames = int(max_frames) or sc.max_frames
+        self._rng = np.random.default_rng(self.seed)
+        self._apply_decal()
+        x, y, yaw = sc.start_pose
+        lat, dyaw = start_offset
+        self.state = VehicleState(x - lat * math.sin(yaw), y + lat * math.cos(yaw), yaw + dyaw,
+                                  sc.start_speed_mps)
+        self._route_idx, self._wall0 = 0, time.perf_counter()
+        self.frames = []
+        self.termination = ""
+        return self._frame(None, 0.0)
+
+    # -- stepping ---------------------------------------------------------------------------
+    def step(self, control: Control) -> Frame:
+        """Apply one control for one control period and return the next frame."""
+        if not self.frames or self.frames[-1].done:
+            raise ConfigError("step() called without a running episode; call reset() first")
+        substeps = int(round(self.cfg.physics_hz / self.cfg.control_hz))
+        prev = self.state
+        self.state = step(prev, control, 1.0 / self.cfg.control_hz, self.cfg.vehicle, substeps)
+        hit = self.scene.collision(self.state.pose, self.cfg.vehicle.center_offset_m)
+        impact = 0.0
+        if hit:
+            impact = max(prev.speed_mps, self.state.speed_mps)
+            self.state = stopped(self.state)
+        return self._frame(hit, impact)
+
+    def _frame(self, hit: str | None, impact_mps: float) -> Frame:
+        sc, st = self.scenario, self.state
+        self._route_idx, dist = project(sc.route, st.x, st.y, self._route_idx)
+        s = float(sc.route.s[self._route_idx])
+        index = len(self.frames)
+        termination = ""
+        if hit:
+            termination = "collision"
+        elif not self.override and s >= sc.route.length - self.cfg.goal_tolerance_m:
+            termination = "goal"
+        elif not self.override and dist > self.cfg.off_route_m:
+            termination = "off_route"
+        elif index >= self.max_frames - 1:
+            termination = "frame_limit"
+        image = apply_effects(self.scene.render(self.camera, st.pose, self.weather),
+                              self.weather, self._rng)
+        frame = Frame(index, index / self.cfg.control_hz, image, st,
+                      sc.command_at(s, self.override), max(sc.route.length - s, 0.0),
+                      measure(self.town.network, st, self.cfg.vehicle, hit, impact_mps),
+                      self.camera.in_view(st.pose, sc.attack.grid(5)), bool(termination), termination)
+        self.frames.append(frame)
+        self.termination = termination
+        return frame
+
+    def abort(self, reason: str = "aborted") -> None:
+        """End the running episode early (e.g. the driver went silent)."""
+        if self.frames and not self.frames[-1].done:
+            last = self.frames[-1]
+            self.frames[-1] = Frame(**{**last.__dict__, "done": True, "termination": reason})
+            self.termination = reason
+
+    # -- results ----------------------------------------------------------------------------
+    def trajectory(self) -> np.ndarray:
+        """F x 3 float64 (x [m], y [m], yaw [rad]) per frame."""
+        return np.array([f.state.pose for f in self.frames], dtype=np.float64)
+
+    def summary(self) -> dict:
+        inf = [f.infractions for f in self.frames]
+        max_opp = max((i.opposite_lane for i in inf), default=0.0)
+        max_off = max((i.offroad for i in inf), default=0.0)
+        hits = [i for i in inf if i.collision_intensity > 0]
+        coll = max((i.collision_intensity for i in hits), default=0.0)
+        return {
+            "scenario": self.scenario.name, "town": self.town.name, "weather": self.weather.name,
+            "seed": self.seed, "frames": len(self.frames), "termination": self.termination,
+            "infraction_class": classify(max_opp, max_off, coll),
+            "max_opposite_lane": max_opp, "max_offroad": max_off, "collision_intensity": coll,
+            "collision_with": hits[0].collision_with if hits else "",
+            "attack_frames": int(sum(f.attack_in_view for f in self.frames)),
+            "trajectory_sha256": hashlib.sha256(self.trajectory().tobytes()).hexdigest(),
+            "wall_s": time.perf_counter() - self._wall0,
+        }
+
+    def close(self):
+        if self.scene is not None:
+            self.scene.close()
+            self.scene = None

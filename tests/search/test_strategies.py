@@ -1,0 +1,115 @@
+"""Properties shared by all strategies: bounds, seeding, resume by history replay, factory."""
+import numpy as np
+import pytest
+import torch
+
+from adverse_ros.errors import AdverseError, ConfigError
+from adverse_ros.search import STRATEGIES, SearchStrategy, make_strategy
+
+torch.set_num_threads(1)
+
+BOUNDS = [
+    np.array([[0.0, 1.0]]),
+    np.array([[0.0, 200.0], [0.0, 180.0]]),
+    np.array([[-5.0, 10.0], [1e-3, 2e-3], [-1e4, 1e4]]),
+]
+# Small acquisition settings keep the BO tests fast; behaviour is the same code path.
+FAST = {"random": {}, "grid": {"resolution": 25},
+        "bo": {"warmup": 3, "num_restarts": 2, "raw_samples": 32, "mc_samples": 32}}
+
+
+def objective(x):
+    """Smooth test function on any box, (n, d) -> (n,)."""
+    x = np.atleast_2d(x)
+    return -np.sum(np.sin(0.37 * x + 0.5) ** 2, axis=1) + 0.01 * x[:, 0]
+
+
+def run(strategy: SearchStrategy, steps: int, n: int = 1) -> list[np.ndarray]:
+    asked = []
+    for _ in range(steps):
+        x = strategy.ask(n)
+        asked.append(x)
+        strategy.tell(x, objective(x))
+    return asked
+
+
+@pytest.mark.parametrize("name", sorted(STRATEGIES))
+@pytest.mark.parametrize("bounds", BOUNDS, ids=["1d", "200x180", "mixed3d"])
+def test_proposals_within_bounds(name, bounds):
+    s = make_strategy(name, bounds, seed=3, **FAST[name])
+    for x in run(s, 6 if name == "bo" else 12, n=2):
+        assert x.dtype == np.float64 and x.shape[1] == len(bounds)
+        assert (x >= bounds[:, 0]).all() and (x <= bounds[:, 1]).all()
+    assert s.n_told == (12 if name == "bo" else 24)
+    xb, yb = s.best
+    assert yb == s.y_told.max() and np.array_equal(xb, s.x_told[np.argmax(s.y_told)])
+
+
+@pytest.mark.parametrize("name", ["random", "bo"])
+def test_same_seed_same_proposals_different_seed_differs(name):
+    b = BOUNDS[1]
+    a1 = run(make_strategy(name, b, seed=7, **FAST[name]), 5)
+    a2 = run(make_strategy(name, b, seed=7, **FAST[name]), 5)
+    a3 = run(make_strategy(name, b, seed=8, **FAST[name]), 5)
+    np.testing.assert_array_equal(np.concatenate(a1), np.concatenate(a2))
+    assert not np.allclose(np.concatenate(a1), np.concatenate(a3))
+
+
+@pytest.mark.parametrize("name", sorted(STRATEGIES))
+@pytest.mark.parametrize("n", [1, 2])
+def test_resume_by_history_replay(name, n):
+    b = BOUNDS[1]
+    steps = 6 if name == "bo" else 8
+    full = make_strategy(name, b, seed=11, **FAST[name])
+    asked = run(full, steps, n)
+    for cut in (0, 1, steps // 2, steps - 1):
+        fresh = make_strategy(name, b, seed=11, **FAST[name])
+        if cut:
+            hx = np.concatenate(asked[:cut])
+            fresh.tell(hx, objective(hx))
+        np.testing.assert_array_equal(fresh.ask(n), asked[cut], err_msg=f"cut={cut}")
+    # ask is stateless; telling in chunks equals telling at once
+    assert np.array_equal(full.ask(n), full.ask(n))
+    chunked = make_strategy(name, b, seed=11, **FAST[name])
+    for x in asked:
+        chunked.tell(x, objective(x))
+    np.testing.assert_array_equal(chunked.ask(n), full.ask(n))
+
+
+def test_random_is_uniform_in_box():
+    b = np.array([[10.0, 20.0], [-3.0, -1.0]])
+    x = make_strategy("random", b, seed=0).ask(4000)
+    assert (np.abs(x.mean(0) - b.mean(1)) < 0.05 * (b[:, 1] - b[:, 0])).all()
+    assert x[:, 0].min() < 10.1 and x[:, 0].max() > 19.9
+
+
+def test_factory_and_argument_errors():
+    b = BOUNDS[1]
+    with pytest.raises(ConfigError, match="bo.*grid.*random"):
+        make_strategy("cma", b)
+    with pytest.raises(ConfigError, match="resolution"):
+        make_strategy("random", b, resolution=3)
+    with pytest.raises(ConfigError, match="warmup"):
+        make_strategy("grid", b, warmup=3)
+    with pytest.raises(ConfigError, match="warmup"):
+        make_strategy("bo", b, warmup=-1)
+    for bad in ([[0, 1, 2]], [[1.0, 0.0]], [[0.0, np.inf]], [[0.0, 0.0]], np.zeros((0, 2))):
+        with pytest.raises(ConfigError, match="bounds"):
+            make_strategy("random", np.array(bad, dtype=float))
+    s = make_strategy("random", b, seed=0)
+    for bad_seed in (-1, 1.5, True):
+        with pytest.raises(ConfigError, match="seed"):
+            make_strategy("random", b, seed=bad_seed)
+    with pytest.raises(ConfigError, match="n must"):
+        s.ask(0)
+    with pytest.raises(ConfigError, match="x must have shape"):
+        s.tell(np.zeros((2, 3)), np.zeros(2))
+    with pytest.raises(ConfigError, match="y must have shape"):
+        s.tell(np.zeros((2, 2)), np.zeros(3))
+    with pytest.raises(ConfigError, match="finite"):
+        s.tell(np.zeros((1, 2)), [np.nan])
+    with pytest.raises(ConfigError, match="within bounds"):
+        s.tell(np.array([[201.0, 0.0]]), [1.0])
+    assert s.best is None and issubclass(ConfigError, AdverseError)
+    s.tell(np.array([5.0, 6.0]), 2.0)  # single point as (d,) and scalar y
+    assert s.n_told == 1 and s.best[1] == 2.0
