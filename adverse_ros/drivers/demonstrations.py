@@ -1,0 +1,125 @@
+"""Expert demonstrations with Codevilla-style noise injection, written to shards.
+
+The expert drives every route of town_a (the six scenarios plus extra junction movements and
+curves) in every weather, from jittered starts. In most episodes a temporally correlated
+steering perturbation is added to what the car executes, while the label recorded is the
+expert's own, corrective action: the network learns to recover. town_b is never used.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from collections import Counter
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from ..episode import run_episode
+from ..errors import AdverseError
+from ..world.towns import load_town
+from ..world.weather import WEATHERS
+from .base import COMMAND_NAMES, Control
+from .dataset import write_shard
+from .expert import ExpertDriver
+
+TRAIN_TOWN = "town_a"
+
+
+@dataclass(frozen=True)
+class Job:
+    route: str
+    weather: str
+    variant: int
+    episode: int            # global episode id
+
+
+class SteeringNoise:
+    """Triangular steering pulses of random sign, length and height (Codevilla et al. 2018)."""
+
+    def __init__(self, rng: np.random.Generator, rate: float = 0.08, max_amp: float = 0.35):
+        self.rng, self.rate, self.max_amp = rng, rate, max_amp
+        self._pulse: np.ndarray = np.zeros(0)
+
+    def __call__(self, k: int, control: Control) -> Control:
+        if not len(self._pulse) and self.rng.random() < self.rate:
+            n = int(self.rng.integers(5, 16))
+            amp = self.rng.uniform(0.1, self.max_amp) * self.rng.choice([-1.0, 1.0])
+            self._pulse = amp * (1 - np.abs(np.linspace(-1, 1, n)))
+        if not len(self._pulse):
+            return control
+        delta, self._pulse = self._pulse[0], self._pulse[1:]
+        return replace(control, steer=float(np.clip(control.steer + delta, -1, 1)))
+
+
+def jobs(variants: int) -> list[Job]:
+    town = load_town(TRAIN_TOWN)
+    routes = sorted(town.scenarios) + sorted(town.training_routes)
+    out = []
+    for route in routes:
+        for weather in WEATHERS:
+            for v in range(variants):
+                out.append(Job(route, weather, v, len(out)))
+    return out
+
+
+def _collect(job: Job) -> dict:
+    from ..world.simulator import World   # one world per worker process
+    world = _collect.world = getattr(_collect, "world", None) or World()
+    rng = np.random.default_rng([job.episode, 7])
+    offset = (0.0, 0.0) if job.variant == 0 else (rng.uniform(-0.9, 0.9), rng.uniform(-0.12, 0.12))
+    noise = SteeringNoise(rng) if job.variant % 3 != 0 else None
+    r = run_episode(world, ExpertDriver(), TRAIN_TOWN, job.route, job.weather, seed=job.episode,
+                    start_offset=offset, route_name=job.route, perturb=noise)
+    frames = r.frames[:len(r.controls)]      # the terminal frame has no answer
+    return {
+        "images": np.stack([f.image for f in frames]),
+        "speed_mps": np.array([f.state.speed_mps for f in frames]),
+        "command": np.array([f.command for f in frames]),
+        "steer": np.array([c.steer for c in r.controls]),
+        "throttle": np.array([c.throttle for c in r.controls]),
+        "brake": np.array([c.brake for c in r.controls]),
+        "episode": np.full(len(frames), job.episode),
+        "town": np.full(len(frames), TRAIN_TOWN), "weather": np.full(len(frames), job.weather),
+        "scenario": np.full(len(frames), job.route),
+        "infraction_class": r.summary["infraction_class"],
+    }
+
+
+def collect(out_dir: str | Path, variants: int = 6, workers: int = 2) -> Counter:
+    """Collect every job into out_dir/episode_XXXX.npz (skipping shards already there, so an
+    interrupted collection resumes). Returns frames per command."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    todo = [j for j in jobs(variants) if not (out_dir / f"episode_{j.episode:04d}.npz").exists()]
+    per_command: Counter = Counter()
+    with ProcessPoolExecutor(workers) as pool, tqdm(total=len(todo), unit="ep", desc="demos") as bar:
+        for job, data in zip(todo, pool.map(_collect, todo)):
+            data.pop("infraction_class")
+            write_shard(out_dir / f"episode_{job.episode:04d}.npz", compress=False, **data)
+            per_command.update(COMMAND_NAMES[int(c)] for c in data["command"])
+            bar.update()
+            bar.set_postfix(frames=sum(per_command.values()))
+    return per_command
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m adverse_ros.drivers.demonstrations",
+                                 description="Record expert demonstrations in town_a.")
+    ap.add_argument("--out", default="data/demos")
+    ap.add_argument("--variants", type=int, default=6, help="episodes per route and weather")
+    ap.add_argument("--workers", type=int, default=2)
+    a = ap.parse_args(argv)
+    try:
+        counts = collect(a.out, a.variants, a.workers)
+    except AdverseError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print("frames collected per command:", dict(counts) or "(all shards already present)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

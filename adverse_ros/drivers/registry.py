@@ -1,0 +1,46 @@
+"""Driver specs: a built-in name, or ``package.module:Class`` for any class with the driver
+interface (``act(obs) -> Control``, optional ``reset()``)."""
+from __future__ import annotations
+
+import importlib
+
+from ..errors import ConfigError
+from .base import Driver
+
+BUILTIN = ("expert", "cil", "pilotnet")
+EXTERNAL = "external"       # the graph starts no driver; any contract-honouring node answers
+
+
+def describe() -> str:
+    return f"{', '.join(BUILTIN)}, {EXTERNAL}, or package.module:Class"
+
+
+def check_spec(spec: str) -> None:
+    if spec in BUILTIN or spec == EXTERNAL:
+        return
+    if ":" not in spec or not all(spec.split(":", 1)):
+        raise ConfigError(f"unknown driver {spec!r}; valid drivers: {describe()}")
+
+
+def make_driver(spec: str) -> Driver:
+    """Instantiate a driver. Raises ConfigError / WeightsError with one-line messages."""
+    check_spec(spec)
+    if spec == "expert":
+        from .expert import ExpertDriver
+        return ExpertDriver()
+    if spec in ("cil", "pilotnet"):
+        from .learned import CILDriver, PilotNetDriver
+        return (CILDriver if spec == "cil" else PilotNetDriver)(num_threads=1)
+    if spec == EXTERNAL:
+        raise ConfigError("the external driver is a separate node, not a class")
+    module, _, cls = spec.partition(":")
+    try:
+        obj = getattr(importlib.import_module(module), cls)
+    except (ImportError, AttributeError) as exc:
+        raise ConfigError(f"cannot load driver {spec!r}: {exc}") from None
+    driver = obj()
+    if not callable(getattr(driver, "act", None)):
+        raise ConfigError(f"driver {spec!r} has no act(observation) method")
+    if not hasattr(driver, "name") or driver.name == "driver":
+        driver.name = spec
+    return driver

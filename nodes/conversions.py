@@ -1,0 +1,150 @@
+"""Message <-> core conversions, written once and used by every node."""
+from __future__ import annotations
+
+import array
+import json
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from nav_msgs.msg import Odometry, Path
+from geometry_msgs.msg import PoseStamped
+from sensor_msgs.msg import CameraInfo, Image
+
+from adverse_msgs.msg import AttackPattern, EpisodeSummary, Infractions, LineSegment, VehicleControl
+from adverse_ros.drivers.base import Control
+from adverse_ros.errors import ConfigError
+from adverse_ros.patterns import Line, Pattern
+
+SUMMARY_FIELDS = ("scenario", "town", "weather", "driver", "seed", "frames", "termination",
+                  "infraction_class", "max_opposite_lane", "max_offroad", "collision_intensity",
+                  "collision_with", "attack_frames", "trajectory_sha256", "wall_s")
+
+
+def stamp(t_s: float) -> Time:
+    ns = int(round(t_s * 1e9))
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def stamp_ns(t: Time) -> int:
+    return int(t.sec) * 1_000_000_000 + int(t.nanosec)
+
+
+def image_msg(img: np.ndarray, t: Time, frame_id: str = "camera", encoding: str = "rgb8") -> Image:
+    """H x W x C uint8 -> Image (rgb8 for C=3, rgba8 for C=4)."""
+    msg = Image(height=img.shape[0], width=img.shape[1], encoding=encoding, is_bigendian=0,
+                step=img.shape[1] * img.shape[2])
+    msg.header.stamp, msg.header.frame_id = t, frame_id
+    msg.data = array.array("B", np.ascontiguousarray(img).tobytes())
+    return msg
+
+
+def image_array(msg: Image) -> np.ndarray:
+    channels = {"rgb8": 3, "rgba8": 4}.get(msg.encoding)
+    if channels is None:
+        raise ConfigError(f"image encoding {msg.encoding!r} is not supported (rgb8, rgba8)")
+    return np.frombuffer(bytes(msg.data), np.uint8).reshape(msg.height, msg.width, channels)
+
+
+def camera_info(cfg, t: Time) -> CameraInfo:
+    fx = cfg.width_px / 2 / math.tan(math.radians(cfg.fov_h_deg) / 2)
+    cx, cy = cfg.width_px / 2, cfg.height_px / 2
+    msg = CameraInfo(width=cfg.width_px, height=cfg.height_px, distortion_model="plumb_bob")
+    msg.header.stamp, msg.header.frame_id = t, "camera"
+    msg.k = [fx, 0.0, cx, 0.0, fx, cy, 0.0, 0.0, 1.0]
+    msg.p = [fx, 0.0, cx, 0.0, 0.0, fx, cy, 0.0, 0.0, 0.0, 1.0, 0.0]
+    msg.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    msg.d = [0.0] * 5
+    return msg
+
+
+def odometry(state, t: Time) -> Odometry:
+    msg = Odometry()
+    msg.header.stamp, msg.header.frame_id, msg.child_frame_id = t, "map", "base_link"
+    msg.pose.pose.position.x, msg.pose.pose.position.y = state.x, state.y
+    msg.pose.pose.orientation.z = math.sin(state.yaw / 2)
+    msg.pose.pose.orientation.w = math.cos(state.yaw / 2)
+    msg.twist.twist.linear.x = state.speed_mps
+    return msg
+
+
+def odom_pose(msg: Odometry) -> tuple[float, float, float, float]:
+    """(x, y, yaw, speed) from an Odometry message."""
+    q = msg.pose.pose.orientation
+    yaw = math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+    return msg.pose.pose.position.x, msg.pose.pose.position.y, yaw, msg.twist.twist.linear.x
+
+
+def route_path(xy: np.ndarray, t: Time) -> Path:
+    """The full lane-centre route (0.1 m spacing): the expert's curvature needs it dense."""
+    msg = Path()
+    msg.header.stamp, msg.header.frame_id = t, "map"
+    for x, y in xy.tolist():
+        p = PoseStamped()
+        p.header = msg.header
+        p.pose.position.x, p.pose.position.y = x, y
+        msg.poses.append(p)
+    return msg
+
+
+def path_array(msg: Path) -> np.ndarray:
+    """N x 2 [m]."""
+    return np.array([[p.pose.position.x, p.pose.position.y] for p in msg.poses]).reshape(-1, 2)
+
+
+def control_msg(c: Control, t: Time) -> VehicleControl:
+    msg = VehicleControl(steer=float(c.steer), throttle=float(c.throttle), brake=float(c.brake))
+    msg.header.stamp = t
+    return msg
+
+
+def control_from(msg: VehicleControl) -> Control:
+    vals = (msg.steer, msg.throttle, msg.brake)
+    if not all(math.isfinite(v) for v in vals):
+        return Control(0.0, 0.0, 1.0)      # a driver sending NaN gets a full stop
+    return Control(*vals).clipped()
+
+
+def infractions_msg(inf, in_view: bool, t: Time) -> Infractions:
+    msg = Infractions(opposite_lane=inf.opposite_lane, offroad=inf.offroad,
+                      collision_intensity=inf.collision_intensity,
+                      collision_with=inf.collision_with, attack_region_in_view=bool(in_view))
+    msg.header.stamp = t
+    return msg
+
+
+def summary_msg(s: dict, t: Time) -> EpisodeSummary:
+    msg = EpisodeSummary(**{k: s[k] for k in SUMMARY_FIELDS if k in s})
+    msg.header.stamp = t
+    return msg
+
+
+def summary_dict(msg: EpisodeSummary) -> dict:
+    return {k: getattr(msg, k) for k in SUMMARY_FIELDS}
+
+
+def pattern_msg(p: Pattern) -> AttackPattern:
+    return AttackPattern(family=p.family, parameters=[float(v) for v in p.parameters],
+                         lines=[LineSegment(center_x_px=l.center_x_px, center_y_px=l.center_y_px,
+                                            rotation_deg=l.rotation_deg, length_px=l.length_px,
+                                            width_px=l.width_px, color=int(round(l.color)),
+                                            opacity=l.opacity) for l in p.lines])
+
+
+def pattern_from(msg: AttackPattern) -> Pattern:
+    """Raises PatternError (one line) when the message holds an invalid pattern."""
+    if msg.family in ("", "empty") and not msg.lines:
+        return Pattern.empty()
+    lines = [{"center_x_px": l.center_x_px, "center_y_px": l.center_y_px,
+              "rotation_deg": l.rotation_deg, "length_px": l.length_px, "width_px": l.width_px,
+              "color": l.color, "opacity": l.opacity} for l in msg.lines]
+    d = {"family": msg.family}
+    if lines:
+        d["lines"] = lines
+    if len(msg.parameters):
+        d["parameters"] = list(msg.parameters)
+    return Pattern.from_dict(d)
+
+
+def pattern_json(msg: AttackPattern) -> str:
+    return json.dumps(pattern_from(msg).to_dict())

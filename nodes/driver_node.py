@@ -1,0 +1,80 @@
+"""driver_node: wraps any driver class (expert, CIL, PilotNet, package.module:Class).
+
+Subscribes /ego/camera/image_raw (reliable, depth 1), /ego/odom, /ego/route_command and the
+latched /ego/route; publishes /ego/control (reliable, depth 1) stamped with the image stamp.
+It answers a frame once it holds that frame's image, odometry and route command.
+Parameters: driver (spec), use_sim_time.
+"""
+from __future__ import annotations
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from nav_msgs.msg import Odometry, Path
+from sensor_msgs.msg import Image
+
+from adverse_msgs.msg import RouteCommand, VehicleControl
+from adverse_ros.drivers.base import Observation
+from adverse_ros.drivers.registry import make_driver
+from adverse_ros.errors import AdverseError
+from nodes import conversions as cv
+from nodes import qos
+from nodes.params import declare
+
+
+class DriverNode(Node):
+    def __init__(self):
+        super().__init__("driver")
+        p = declare(self, {"driver": ("expert", "driver spec: expert, cil, pilotnet or module:Class")})
+        self.driver = make_driver(p["driver"])
+        self.route = None
+        self.pending: dict[int, dict] = {}        # stamp [ns] -> parts of that frame
+        self.pub = self.create_publisher(VehicleControl, qos.CONTROL, qos.LOCKSTEP)
+        self.create_subscription(Image, qos.IMAGE, lambda m: self._part(m, "image"), qos.LOCKSTEP)
+        self.create_subscription(Odometry, qos.ODOM, lambda m: self._part(m, "odom"), qos.STATE)
+        self.create_subscription(RouteCommand, qos.ROUTE_COMMAND, lambda m: self._part(m, "command"),
+                                 qos.STATE)
+        self.create_subscription(Path, qos.ROUTE, self._on_route, qos.LATCHED)
+        self.get_logger().info(f"driver ready: {self.driver.name}")
+
+    def _on_route(self, msg: Path):
+        self.route = cv.path_array(msg)
+        self.driver.reset()
+
+    def _part(self, msg, key: str):
+        t = cv.stamp_ns(msg.header.stamp)
+        parts = self.pending.setdefault(t, {})
+        parts[key] = msg
+        if len(parts) == 3:
+            del self.pending[t]
+            for old in [k for k in self.pending if k < t]:   # frames that will never complete
+                del self.pending[old]
+            self._act(parts)
+
+    def _act(self, parts: dict):
+        x, y, yaw, speed = cv.odom_pose(parts["odom"])
+        obs = Observation(cv.image_array(parts["image"]), speed, parts["command"].command,
+                          cv.stamp_ns(parts["image"].header.stamp) * 1e-9, (x, y, yaw),
+                          self.route if getattr(self.driver, "uses_ground_truth", False) else None)
+        self.pub.publish(cv.control_msg(self.driver.act(obs), parts["image"].header.stamp))
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = DriverNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except AdverseError as exc:
+        print(f"driver_node: error: {exc}", flush=True)
+        raise SystemExit(2)
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,30 @@
+"""QoS profiles of the graph, in one place.
+
+Lockstep needs reliable delivery: a lost camera frame or control is a stalled episode.
+Latched things (camera info, the route, the current decal canvas) are transient local on
+both sides, so late joiners (viewers, recorders) still get them.
+"""
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
+                       qos_profile_sensor_data)
+
+LOCKSTEP = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+# Per-frame state that must not be dropped either, with room for a slow reader.
+STATE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                   durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+VIEWER = qos_profile_sensor_data
+
+# Topic names of the driver contract and the rest of the graph.
+CLOCK = "/clock"
+IMAGE = "/ego/camera/image_raw"
+CAMERA_INFO = "/ego/camera/camera_info"
+ODOM = "/ego/odom"
+ROUTE_COMMAND = "/ego/route_command"
+ROUTE = "/ego/route"
+INFRACTIONS = "/ego/infractions"
+CONTROL = "/ego/control"
+SUMMARY = "/ego/episode_summary"
+PATTERN = "/attack/pattern"
+CANVAS = "/attack/decal_canvas"

@@ -1,0 +1,166 @@
+"""world_node: owns the pybullet world and runs episodes in lockstep with the driver.
+
+Publishes (stamped with sim time t_k): /clock, /ego/odom, /ego/route_command,
+/ego/infractions, then /ego/camera/image_raw (reliable, depth 1); latched
+/ego/camera/camera_info and /ego/route (nav_msgs/Path); /ego/episode_summary at the end.
+Subscribes /ego/control (VehicleControl; header.stamp must equal the image's stamp).
+Serves the RunEpisode action and the SetDecal service (~/set_decal).
+Parameters: town, width_px, height_px, driver_timeout_s, driver_name.
+"""
+from __future__ import annotations
+
+import threading
+
+import rclpy
+from rclpy.action import ActionServer
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from nav_msgs.msg import Odometry, Path
+from sensor_msgs.msg import CameraInfo, Image
+
+from adverse_msgs.action import RunEpisode
+from adverse_msgs.msg import EpisodeSummary, Infractions, RouteCommand, VehicleControl
+from adverse_msgs.srv import SetDecal
+from adverse_ros.errors import AdverseError
+from adverse_ros.world.camera import CameraConfig
+from adverse_ros.world.simulator import World, WorldConfig
+from nodes import conversions as cv
+from nodes import qos
+from nodes.params import declare
+
+
+class WorldNode(Node):
+    def __init__(self):
+        super().__init__("world")
+        p = declare(self, {
+            "town": ("town_a", "town loaded at start-up"),
+            "width_px": (200, "camera image width [px]"),
+            "height_px": (88, "camera image height [px]"),
+            "driver_timeout_s": (5.0, "wall-clock wait for each control before driver_timeout"),
+            "driver_name": ("unknown", "name reported in episode summaries"),
+        })
+        self.timeout_s, self.driver_name = p["driver_timeout_s"], p["driver_name"]
+        self.world = World(WorldConfig(camera=CameraConfig(p["width_px"], p["height_px"])))
+        self.world._ensure_town(p["town"])
+        self.lock = threading.Lock()           # one world, one user at a time
+        self.sim_time_s = 0.0                  # /clock keeps rising across episodes
+        self.pub = {
+            "clock": self.create_publisher(Clock, qos.CLOCK, qos.STATE),
+            "odom": self.create_publisher(Odometry, qos.ODOM, qos.STATE),
+            "command": self.create_publisher(RouteCommand, qos.ROUTE_COMMAND, qos.STATE),
+            "infractions": self.create_publisher(Infractions, qos.INFRACTIONS, qos.STATE),
+            "image": self.create_publisher(Image, qos.IMAGE, qos.LOCKSTEP),
+            "info": self.create_publisher(CameraInfo, qos.CAMERA_INFO, qos.LATCHED),
+            "route": self.create_publisher(Path, qos.ROUTE, qos.LATCHED),
+            "summary": self.create_publisher(EpisodeSummary, qos.SUMMARY, qos.STATE),
+        }
+        self._control: VehicleControl | None = None
+        self._control_event = threading.Event()
+        self._expected_ns = -1
+        self.create_subscription(VehicleControl, qos.CONTROL, self._on_control, qos.LOCKSTEP,
+                                 callback_group=ReentrantCallbackGroup())
+        self.create_service(SetDecal, "~/set_decal", self._on_set_decal,
+                            callback_group=MutuallyExclusiveCallbackGroup())
+        self.action = ActionServer(self, RunEpisode, "run_episode", self._run_episode,
+                                   callback_group=ReentrantCallbackGroup())
+        self.get_logger().info(f"world ready: {p['town']}, camera {p['width_px']}x{p['height_px']}")
+
+    def _on_control(self, msg: VehicleControl):
+        if cv.stamp_ns(msg.header.stamp) == self._expected_ns:
+            self._control = msg
+            self._control_event.set()
+
+    def _on_set_decal(self, req, res):
+        try:
+            canvas = None if req.canvas.width == 0 else cv.image_array(req.canvas)
+            with self.lock:
+                self.world.set_decal(canvas)
+            res.success, res.message = True, "cleared" if canvas is None else "applied"
+        except (AdverseError, ValueError) as exc:
+            res.success, res.message = False, str(exc)
+        return res
+
+    def _publish(self, frame, t):
+        st = frame.state
+        self.pub["clock"].publish(Clock(clock=t))
+        self.pub["odom"].publish(cv.odometry(st, t))
+        cmd = RouteCommand(command=frame.command, distance_to_goal_m=frame.distance_to_goal_m)
+        cmd.header.stamp = t
+        self.pub["command"].publish(cmd)
+        self.pub["infractions"].publish(cv.infractions_msg(frame.infractions, frame.attack_in_view, t))
+        self._expected_ns = cv.stamp_ns(t)
+        self._control_event.clear()
+        self.pub["image"].publish(cv.image_msg(frame.image, t))
+
+    def _run_episode(self, goal_handle):
+        g = goal_handle.request
+        result = RunEpisode.Result()
+        with self.lock:
+            try:
+                frame = self.world.reset(g.town, g.scenario, g.weather or "clear_noon", g.seed,
+                                         g.command_override, g.max_frames)
+            except AdverseError as exc:
+                goal_handle.abort()
+                result.success, result.message = False, str(exc)
+                return result
+            t0 = self.sim_time_s
+            start = cv.stamp(t0)
+            self.pub["info"].publish(cv.camera_info(self.world.cfg.camera, start))
+            self.pub["route"].publish(cv.route_path(self.world.scenario.route.xy, start))
+            message = ""
+            while True:
+                t = cv.stamp(t0 + frame.stamp_s)
+                self._publish(frame, t)
+                feedback = RunEpisode.Feedback(frame=frame.index, sim_time_s=t0 + frame.stamp_s)
+                goal_handle.publish_feedback(feedback)
+                if frame.done:
+                    break
+                if not self._control_event.wait(self.timeout_s) or not rclpy.ok():
+                    message = f"no /ego/control for frame {frame.index} within {self.timeout_s} s"
+                    self.get_logger().warning(message + "; is a driver node running?")
+                    self.world.abort("driver_timeout")
+                    break
+                if goal_handle.is_cancel_requested:
+                    self.world.abort("aborted")
+                    break
+                frame = self.world.step(cv.control_from(self._control))
+            self.sim_time_s = t0 + (len(self.world.frames) + 1) / self.world.cfg.control_hz
+            summary = {**self.world.summary(), "driver": self.driver_name}
+        result.summary = cv.summary_msg(summary, cv.stamp(self.sim_time_s))
+        self.pub["summary"].publish(result.summary)
+        result.success = summary["termination"] not in ("driver_timeout", "aborted")
+        result.message = message or summary["termination"]
+        if goal_handle.is_cancel_requested:
+            goal_handle.canceled()
+        else:
+            goal_handle.succeed()
+        return result
+
+    def destroy_node(self):
+        self.world.close()
+        super().destroy_node()
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = WorldNode()
+        executor = MultiThreadedExecutor(num_threads=4)
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except AdverseError as exc:
+        print(f"world_node: error: {exc}", flush=True)
+        raise SystemExit(2)
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
