@@ -12,8 +12,12 @@ import os
 import signal
 import sys
 import time
+from pathlib import Path
 
+from adverse_ros.attack import HIJACK_COMMANDS, OPTIMIZERS
 from adverse_ros.drivers.registry import EXTERNAL, check_spec, describe
+from adverse_ros.objectives import OBJECTIVES
+from adverse_ros.patterns import FAMILIES
 from adverse_ros.errors import AdverseError
 from adverse_ros.world.scenarios import SCENARIOS
 from adverse_ros.world.towns import TOWNS
@@ -63,6 +67,19 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("drive", help="run one episode through the real graph")
     episode_args(d)
     d.add_argument("--json", action="store_true", help="last stdout line is a JSON summary")
+
+    a = sub.add_parser("attack", help="search for a physical attack (resumable)")
+    episode_args(a)
+    a.add_argument("--pattern-family", type=_choice("pattern family", FAMILIES), default="two_lines")
+    a.add_argument("--n-lines", type=int, default=3, help="lines of the n_lines family")
+    a.add_argument("--objective", type=_choice("objective", tuple(OBJECTIVES)), default="abs_steer_diff")
+    a.add_argument("--optimizer", type=_choice("optimizer", OPTIMIZERS), default="bo")
+    a.add_argument("--budget", type=int, default=20, help="attack episodes after the baseline")
+    a.add_argument("--warmup", type=int, default=5, help="random episodes before BO")
+    a.add_argument("--grid-resolution", type=int, default=5)
+    a.add_argument("--hijack-command", type=_choice("hijack command", tuple(HIJACK_COMMANDS)),
+                   default="left")
+    a.add_argument("--out", default=None, help="campaign folder (default runs/<scenario>-...)")
     return ap
 
 
@@ -74,7 +91,7 @@ def start_graph(graph, args, injector: bool = False):
     else:
         print(f"waiting for an external driver on ROS_DOMAIN_ID={graph.domain}", file=sys.stderr)
     if injector:
-        graph.start("pattern_injector_node", town=args.town)
+        graph.start("pattern_injector_node")
 
 
 def cmd_list(_args) -> int:
@@ -116,7 +133,47 @@ def cmd_drive(args) -> int:
     return 0 if s["termination"] not in ("driver_timeout", "aborted") else 1
 
 
-COMMANDS = {"list": cmd_list, "drive": cmd_drive}
+def cmd_attack(args) -> int:
+    import rclpy
+    from adverse_ros.attack import AttackConfig, summary_table
+    from adverse_ros.campaign import CampaignStore
+    from adverse_ros.reports import attack_view, trajectories
+    from adverse_ros.attack import trace_from_bag
+    from adverse_ros.world.towns import load_town
+    from nodes.attacker_node import AttackerNode
+    from nodes.graph import Graph
+
+    cfg = AttackConfig(args.scenario, args.town, args.weather, args.driver, args.pattern_family,
+                       args.n_lines, args.objective, args.optimizer, args.budget, args.warmup,
+                       args.grid_resolution, args.seed, args.hijack_command)
+    out = args.out or f"runs/{args.town}-{args.scenario}-{args.driver}-{args.pattern_family}-" \
+                      f"{args.objective}-{args.optimizer}-s{args.seed}"
+    with Graph(verbose=args.verbose) as graph:
+        print(f"graph on ROS_DOMAIN_ID={graph.domain}; campaign folder {out} "
+              f"(rerun the same command to resume)", file=sys.stderr)
+        start_graph(graph, args, injector=True)
+        rclpy.init()
+        node = AttackerNode(cfg, out)
+        try:
+            summary = node.run_campaign(guard=graph.check)
+        finally:
+            node.destroy_node()
+            rclpy.try_shutdown()
+    print(summary_table(summary))
+    store = CampaignStore(f"{out}/campaign.sqlite")
+    best, base = store.best(), store.baseline()
+    if best is not None and base is not None:
+        view = attack_view(store.bag_file(best), store.bag_file(base), Path(out) / "best_attack_view.png")
+        runs = {"baseline": trace_from_bag(store.bag_file(base)).xy,
+                f"best attack #{best.index} ({best.infraction_class})": trace_from_bag(store.bag_file(best)).xy}
+        top = trajectories(args.town, runs, Path(out) / "trajectories.png",
+                           load_town(args.town).scenarios[args.scenario].attack.corners(),
+                           f"{args.town} {args.scenario}: {args.optimizer}, {args.objective}")
+        print(f"wrote {view} and {top}")
+    return 0
+
+
+COMMANDS = {"list": cmd_list, "drive": cmd_drive, "attack": cmd_attack}
 
 
 def main(argv=None) -> int:
@@ -129,6 +186,8 @@ def main(argv=None) -> int:
     try:
         return COMMANDS[args.cmd](args)
     except KeyboardInterrupt:
+        if os.environ.get("ADVERSE_ROS_DEBUG"):
+            raise
         print("run_graph.py: interrupted; every node stopped", file=sys.stderr)
         return 130
     except (AdverseError, RuntimeError) as exc:

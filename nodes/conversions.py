@@ -138,12 +138,11 @@ def pattern_from(msg: AttackPattern) -> Pattern:
     lines = [{"center_x_px": l.center_x_px, "center_y_px": l.center_y_px,
               "rotation_deg": l.rotation_deg, "length_px": l.length_px, "width_px": l.width_px,
               "color": l.color, "opacity": l.opacity} for l in msg.lines]
-    d = {"family": msg.family}
-    if lines:
-        d["lines"] = lines
+    # Family parameters are float64 and define the lines; the float32 line fields are only
+    # authoritative for free-form (custom) patterns.
     if len(msg.parameters):
-        d["parameters"] = list(msg.parameters)
-    return Pattern.from_dict(d)
+        return Pattern.from_dict({"family": msg.family, "parameters": list(msg.parameters)})
+    return Pattern.from_dict({"family": msg.family, "lines": lines})
 
 
 def pattern_json(msg: AttackPattern) -> str:

@@ -2,7 +2,8 @@
 
 Subscribes /ego/camera/image_raw (reliable, depth 1), /ego/odom, /ego/route_command and the
 latched /ego/route; publishes /ego/control (reliable, depth 1) stamped with the image stamp.
-It answers a frame once it holds that frame's image, odometry and route command.
+It answers a frame once it holds that frame's image, odometry and route command, and resets
+the driver when the stamps jump by more than NEW_EPISODE_GAP_S (a new episode).
 Parameters: driver (spec), use_sim_time.
 """
 from __future__ import annotations
@@ -21,6 +22,8 @@ from nodes import conversions as cv
 from nodes import qos
 from nodes.params import declare
 
+NEW_EPISODE_GAP_S = 0.5
+
 
 class DriverNode(Node):
     def __init__(self):
@@ -28,6 +31,7 @@ class DriverNode(Node):
         p = declare(self, {"driver": ("expert", "driver spec: expert, cil, pilotnet or module:Class")})
         self.driver = make_driver(p["driver"])
         self.route = None
+        self.last_stamp_ns = None
         self.pending: dict[int, dict] = {}        # stamp [ns] -> parts of that frame
         self.pub = self.create_publisher(VehicleControl, qos.CONTROL, qos.LOCKSTEP)
         self.create_subscription(Image, qos.IMAGE, lambda m: self._part(m, "image"), qos.LOCKSTEP)
@@ -39,7 +43,6 @@ class DriverNode(Node):
 
     def _on_route(self, msg: Path):
         self.route = cv.path_array(msg)
-        self.driver.reset()
 
     def _part(self, msg, key: str):
         t = cv.stamp_ns(msg.header.stamp)
@@ -52,6 +55,12 @@ class DriverNode(Node):
             self._act(parts)
 
     def _act(self, parts: dict):
+        t = cv.stamp_ns(parts["image"].header.stamp)
+        if self.last_stamp_ns is None or not 0 < t - self.last_stamp_ns <= NEW_EPISODE_GAP_S * 1e9:
+            reset = getattr(self.driver, "reset", None)
+            if reset:
+                reset()
+        self.last_stamp_ns = t
         x, y, yaw, speed = cv.odom_pose(parts["odom"])
         obs = Observation(cv.image_array(parts["image"]), speed, parts["command"].command,
                           cv.stamp_ns(parts["image"].header.stamp) * 1e-9, (x, y, yaw),

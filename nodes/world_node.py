@@ -10,6 +10,7 @@ Parameters: town, width_px, height_px, driver_timeout_s, driver_name.
 from __future__ import annotations
 
 import threading
+import time
 
 import rclpy
 from rclpy.action import ActionServer
@@ -94,6 +95,17 @@ class WorldNode(Node):
         self._control_event.clear()
         self.pub["image"].publish(cv.image_msg(frame.image, t))
 
+    def _wait_for_driver(self) -> str:
+        """Frame 0 is only published once a driver is matched, so it can't be lost."""
+        deadline = time.monotonic() + self.timeout_s
+        while (self.pub["image"].get_subscription_count() == 0
+               or self.count_publishers(qos.CONTROL) == 0):
+            if time.monotonic() > deadline:
+                self.world.abort("driver_timeout")
+                return f"no driver subscribed to {qos.IMAGE} within {self.timeout_s} s"
+            time.sleep(0.02)
+        return ""
+
     def _run_episode(self, goal_handle):
         g = goal_handle.request
         result = RunEpisode.Result()
@@ -105,12 +117,12 @@ class WorldNode(Node):
                 goal_handle.abort()
                 result.success, result.message = False, str(exc)
                 return result
+            message = self._wait_for_driver()
             t0 = self.sim_time_s
             start = cv.stamp(t0)
             self.pub["info"].publish(cv.camera_info(self.world.cfg.camera, start))
             self.pub["route"].publish(cv.route_path(self.world.scenario.route.xy, start))
-            message = ""
-            while True:
+            while not message:
                 t = cv.stamp(t0 + frame.stamp_s)
                 self._publish(frame, t)
                 feedback = RunEpisode.Feedback(frame=frame.index, sim_time_s=t0 + frame.stamp_s)
@@ -126,7 +138,8 @@ class WorldNode(Node):
                     self.world.abort("aborted")
                     break
                 frame = self.world.step(cv.control_from(self._control))
-            self.sim_time_s = t0 + (len(self.world.frames) + 1) / self.world.cfg.control_hz
+            # The next episode starts on a later whole second: a stamp jump tells drivers.
+            self.sim_time_s = float(int(t0 + len(self.world.frames) / self.world.cfg.control_hz) + 1)
             summary = {**self.world.summary(), "driver": self.driver_name}
         result.summary = cv.summary_msg(summary, cv.stamp(self.sim_time_s))
         self.pub["summary"].publish(result.summary)

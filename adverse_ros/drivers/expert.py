@@ -68,7 +68,10 @@ class ExpertDriver(Driver):
         p, (x, y, yaw), v = self.p, obs.pose, obs.speed_mps
         lo, hi = max(0, self._hint - 20), min(len(self._s), self._hint + 400)
         d2 = np.sum((self._route[lo:hi] - (x, y)) ** 2, axis=1)
-        i = self._hint = lo + int(np.argmin(d2))
+        i = lo + int(np.argmin(d2))
+        if d2[i - lo] > 25.0:                   # lost the thread (new episode): search all
+            i = int(np.argmin(np.sum((self._route - (x, y)) ** 2, axis=1)))
+        self._hint = i
         ld = p.lookahead_min_m + p.lookahead_gain_s * v
         j = min(int(np.searchsorted(self._s, self._s[i] + ld)), len(self._s) - 1)
         tx, ty = self._route[j] if j > i else self._route[-1] + (self._route[-1] - self._route[-2]) * ld

@@ -1,0 +1,380 @@
+"""Episode bags: single rosbag2-compatible MCAP files (profile ros2, ros2msg schemas, CDR).
+
+A plain ``.mcap`` file opens in Foxglove, ``ros2 bag play`` and ``rosbags.highlevel.AnyReader``
+(rosbags 0.11 reads a bare ``.mcap`` path). Files are written as ``<name>.mcap.partial`` and
+renamed only on a clean close, so a file at a final name is always complete. ROS-free.
+"""
+from __future__ import annotations
+
+import contextlib
+import functools
+import json
+import os
+import re
+import sys
+import threading
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Iterator
+
+from mcap.reader import SeekingReader
+from mcap.writer import CompressionType, Writer
+
+from .errors import BagError
+
+METADATA_NAME = "adverse_ros.episode"
+PARTIAL = ".partial"
+MAGIC = b"\x89MCAP0\r\n"
+_SEP = "=" * 80
+_PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16",
+               "uint16", "int32", "uint32", "int64", "uint64", "string", "wstring"}
+
+
+# ----------------------------------------------------------------------------- definitions
+def default_search_paths() -> tuple[Path, ...]:
+    """Roots holding ``<pkg>/msg/<Name>.msg``: the repo's msgs_py, ``sys.prefix/share`` (where
+    the ros-jazzy wheels install), then ``$AMENT_PREFIX_PATH/*/share`` (a sourced ROS)."""
+    roots = [Path(__file__).resolve().parents[1] / "msgs_py", Path(sys.prefix) / "share"]
+    roots += [Path(p) / "share" for p in os.environ.get("AMENT_PREFIX_PATH", "").split(":") if p]
+    return tuple(dict.fromkeys(p for p in roots if p.is_dir()))
+
+
+def split_msgtype(msgtype: str) -> tuple[str, str]:
+    """'pkg/msg/Name' or 'pkg/Name' -> ('pkg', 'Name')."""
+    parts = msgtype.strip().split("/")
+    if len(parts) == 3 and parts[1] == "msg":
+        parts = [parts[0], parts[2]]
+    if len(parts) != 2 or not all(parts):
+        raise BagError(f"bad message type {msgtype!r}: expected 'pkg/msg/Name'")
+    return parts[0], parts[1]
+
+
+def _nested_types(text: str, pkg: str) -> list[tuple[str, str]]:
+    """(pkg, Name) of every non-primitive field type in a .msg text, in order of appearance."""
+    out: list[tuple[str, str]] = []
+    for raw in text.splitlines():
+        line = raw.strip()
+        if not line or line.startswith("#"):
+            continue
+        base = re.sub(r"\[[^\]]*\]$", "", line.split()[0]).split("<=")[0]
+        if base in _PRIMITIVES:
+            continue
+        dep = split_msgtype(base) if "/" in base else (pkg, base)
+        if dep not in out:
+            out.append(dep)
+    return out
+
+
+def _find_msg(pkg: str, name: str, roots: tuple[str, ...]) -> str:
+    for root in roots:
+        f = Path(root) / pkg / "msg" / f"{name}.msg"
+        if f.is_file():
+            return f.read_text(encoding="utf-8")
+    hint = " (ROS 2 has no implicit Header: write std_msgs/Header)" if name == "Header" else ""
+    raise BagError(f"no definition for {pkg}/msg/{name} in {len(roots)} search paths{hint}")
+
+
+@functools.lru_cache(maxsize=None)
+def _definition(pkg: str, name: str, roots: tuple[str, ...]) -> str:
+    main = _find_msg(pkg, name, roots)
+    order: list[tuple[str, str]] = []
+    texts: dict[tuple[str, str], str] = {}
+
+    def visit(p: str, text: str) -> None:
+        for dep in _nested_types(text, p):
+            if dep in texts:
+                continue
+            texts[dep] = _find_msg(*dep, roots)
+            order.append(dep)
+            visit(dep[0], texts[dep])
+
+    visit(pkg, main)
+    parts = [main.rstrip("\n")]
+    for dep in order:
+        parts.append(f"{_SEP}\nMSG: {dep[0]}/{dep[1]}\n{texts[dep].rstrip(chr(10))}")
+    return "\n".join(parts) + "\n"
+
+
+def message_definition(msgtype: str, search_paths: Iterable[str | Path] | None = None) -> str:
+    """Full ros2msg schema text of ``msgtype`` with its dependencies, MCAP-style. Cached."""
+    roots = tuple(str(p) for p in (default_search_paths() if search_paths is None
+                                   else search_paths))
+    return _definition(*split_msgtype(msgtype), roots)
+
+
+# ----------------------------------------------------------------------------- writing
+def _fsync_dir(folder: Path) -> None:
+    with contextlib.suppress(OSError):
+        fd = os.open(folder, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+class EpisodeWriter:
+    """Writes one episode to ``path`` (a ``.mcap``) atomically via ``<path>.partial``.
+
+    ``metadata`` (str -> str; other values are JSON-encoded) may be extended until close and
+    is stored as the MCAP metadata record ``adverse_ros.episode``.
+    """
+
+    def __init__(self, path: str | Path, metadata: dict | None = None, *,
+                 overwrite: bool = False, compress: bool = True):
+        self.path = Path(path)
+        if self.path.suffix != ".mcap":
+            raise BagError(f"bag path must end in .mcap: {self.path}")
+        if self.path.exists() and not overwrite:
+            raise BagError(f"bag already exists: {self.path}")
+        self.partial = self.path.with_name(self.path.name + PARTIAL)
+        self.metadata: dict = dict(metadata or {})
+        self.counts: dict[str, int] = {}
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, tuple[int, str]] = {}
+        self._state = "open"  # -> "closed" (renamed to path) | "aborted" (partial removed)
+        self._lock = threading.Lock()
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(self.partial, "wb")
+        try:
+            comp = CompressionType.ZSTD if compress else CompressionType.NONE
+            try:
+                self._writer = Writer(self._file, compression=comp)
+            except Exception:  # zstandard missing
+                self._writer = Writer(self._file, compression=CompressionType.NONE)
+            self._writer.start(profile="ros2", library="adverse_ros")
+        except BaseException:
+            self.abort()
+            raise
+
+    def add_topic(self, topic: str, msgtype: str, definition_text: str | None = None) -> int:
+        """Register ``topic`` of ``msgtype`` ('pkg/msg/Name'); definition looked up if None."""
+        pkg, name = split_msgtype(msgtype)
+        msgtype = f"{pkg}/msg/{name}"
+        with self._lock:
+            self._check_open()
+            if topic in self._channels:
+                if self._channels[topic][1] != msgtype:
+                    raise BagError(f"topic {topic} already registered as "
+                                   f"{self._channels[topic][1]}")
+                return self._channels[topic][0]
+            if msgtype not in self._schemas:
+                text = definition_text if definition_text is not None else \
+                    message_definition(msgtype)
+                self._schemas[msgtype] = self._writer.register_schema(
+                    name=msgtype, encoding="ros2msg", data=text.encode("utf-8"))
+            cid = self._writer.register_channel(topic=topic, message_encoding="cdr",
+                                                schema_id=self._schemas[msgtype])
+            self._channels[topic] = (cid, msgtype)
+            self.counts[topic] = 0
+            return cid
+
+    def write(self, topic: str, log_time_ns: int, cdr_bytes: bytes,
+              publish_time_ns: int | None = None) -> None:
+        """Append already-serialized CDR bytes on a registered topic. Thread-safe."""
+        t = int(log_time_ns)
+        pub = t if publish_time_ns is None else int(publish_time_ns)
+        with self._lock:
+            self._check_open()
+            if topic not in self._channels:
+                raise BagError(f"topic {topic} not registered; call add_topic first")
+            self._writer.add_message(self._channels[topic][0], log_time=t,
+                                     data=bytes(cdr_bytes), publish_time=pub)
+            self.counts[topic] += 1
+
+    def close(self) -> Path:
+        """Finish, fsync and rename to the final path. Returns the final path."""
+        with self._lock:
+            if self._state == "closed":
+                return self.path
+            self._check_open()
+            return self._finish()
+
+    def _finish(self) -> Path:
+        try:
+            meta = {str(k): v if isinstance(v, str) else json.dumps(v)
+                    for k, v in self.metadata.items()}
+            self._writer.add_metadata(METADATA_NAME, meta)
+            self._writer.finish()
+            self._file.flush()
+            os.fsync(self._file.fileno())
+            self._file.close()
+            os.replace(self.partial, self.path)
+            _fsync_dir(self.path.parent)
+        except BaseException as err:
+            self.abort()
+            if isinstance(err, Exception) and not isinstance(err, BagError):
+                raise BagError(f"could not finish bag {self.path}: {_one_line(err)}") from err
+            raise
+        self._state = "closed"
+        return self.path
+
+    def abort(self) -> None:
+        """Drop the recording: close and remove the partial file."""
+        if self._state == "closed":
+            return
+        self._state = "aborted"
+        with contextlib.suppress(Exception):
+            self._file.close()
+        self.partial.unlink(missing_ok=True)
+
+    def _check_open(self) -> None:
+        if self._state != "open":
+            raise BagError(f"bag {self.path} is already {self._state}")
+
+    def __enter__(self) -> "EpisodeWriter":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> bool:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+        return False
+
+
+# ----------------------------------------------------------------------------- reading
+def _one_line(err: BaseException) -> str:
+    text = str(err).strip().splitlines()
+    return f"{type(err).__name__}: {text[0]}" if text else type(err).__name__
+
+
+def _bag_error(err: Exception, what: str) -> BagError:
+    """``err`` itself if already a BagError, else a one-line BagError naming ``what``."""
+    return err if isinstance(err, BagError) else BagError(f"{what}: {_one_line(err)}")
+
+
+def _resolve(path: str | Path) -> Path:
+    """A .mcap file, or the single .mcap inside a rosbag2 folder."""
+    p = Path(path)
+    if p.is_dir():
+        files = sorted(p.glob("*.mcap"))
+        if len(files) != 1:
+            raise BagError(f"bag folder {p} holds {len(files)} .mcap files; expected one")
+        p = files[0]
+    if not p.is_file():
+        raise BagError(f"bag not found: {p}")
+    with open(p, "rb") as f:
+        head = f.read(8)
+        size = f.seek(0, os.SEEK_END)
+        tail = b""
+        if size >= 16:
+            f.seek(-8, os.SEEK_END)
+            tail = f.read(8)
+    if head != MAGIC:
+        raise BagError(f"not an MCAP file (bad magic): {p}")
+    if tail != MAGIC:
+        raise BagError(f"truncated MCAP file (no end magic; recording did not finish): {p}")
+    return p
+
+
+@dataclass
+class Episode:
+    """A finished episode bag: metadata, topic -> msgtype, topic -> message count."""
+
+    path: Path
+    metadata: dict[str, str] = field(default_factory=dict)
+    topics: dict[str, str] = field(default_factory=dict)
+    counts: dict[str, int] = field(default_factory=dict)
+    start_ns: int = 0
+    end_ns: int = 0
+
+    def messages(self, topics: Iterable[str] | None = None, *, validate_crcs: bool = False
+                 ) -> Iterator[tuple[str, str, int, bytes]]:
+        """(topic, msgtype, log_time_ns, raw CDR bytes) in log-time order."""
+        wanted = None if topics is None else list(topics)
+        try:
+            with open(self.path, "rb") as f:
+                reader = SeekingReader(f, validate_crcs=validate_crcs,
+                                       record_size_limit=max(self.path.stat().st_size, 1024))
+                for schema, channel, msg in reader.iter_messages(topics=wanted):
+                    yield (channel.topic, schema.name if schema else "", msg.log_time,
+                           bytes(msg.data))
+        except Exception as err:
+            raise _bag_error(err, f"corrupt MCAP {self.path}") from None
+
+    def decoded(self, topics: Iterable[str] | None = None
+                ) -> Iterator[tuple[str, str, int, object]]:
+        """(topic, msgtype, log_time_ns, message object) decoded by rosbags from the stored
+        schemas, so custom types need no ROS package."""
+        from rosbags.highlevel import AnyReader
+
+        wanted = None if topics is None else set(topics)
+        try:
+            with AnyReader([self.path]) as reader:
+                conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
+                for conn, t, raw in reader.messages(connections=conns):
+                    yield conn.topic, conn.msgtype, t, reader.deserialize(raw, conn.msgtype)
+        except Exception as err:
+            raise _bag_error(err, f"cannot decode {self.path}") from None
+
+
+def read_episode(path: str | Path) -> Episode:
+    """Open a finished bag (file or rosbag2 folder); raises BagError if unusable."""
+    p = _resolve(path)
+    try:
+        with open(p, "rb") as f:
+            reader = SeekingReader(f, record_size_limit=max(p.stat().st_size, 1024))
+            summary = reader.get_summary()
+            if summary is None or summary.statistics is None:
+                raise BagError(f"MCAP file has no summary/statistics section: {p}")
+            ep = Episode(p, start_ns=summary.statistics.message_start_time,
+                         end_ns=summary.statistics.message_end_time)
+            for cid, ch in sorted(summary.channels.items()):
+                schema = summary.schemas.get(ch.schema_id)
+                ep.topics[ch.topic] = schema.name if schema else ""
+                ep.counts[ch.topic] = (ep.counts.get(ch.topic, 0)
+                                       + summary.statistics.channel_message_counts.get(cid, 0))
+            for rec in reader.iter_metadata():
+                if rec.name == METADATA_NAME:
+                    ep.metadata.update(rec.metadata)
+    except Exception as err:
+        raise _bag_error(err, f"corrupt MCAP {p}") from None
+    return ep
+
+
+def validate_bag(path: str | Path, required_topics: Iterable[str] = (), *,
+                 decode: bool = False) -> Episode:
+    """Check a bag end to end (footer, summary, chunk CRCs, counts, schemas, topics)."""
+    ep = read_episode(path)
+    for topic in required_topics:
+        if topic not in ep.topics:
+            raise BagError(f"bag {ep.path.name} lacks required topic {topic}")
+        if ep.counts.get(topic, 0) == 0:
+            raise BagError(f"bag {ep.path.name} has no messages on required topic {topic}")
+    seen = Counter(m[0] for m in ep.messages(validate_crcs=True))
+    if any(seen[t] != n for t, n in ep.counts.items()):
+        raise BagError(f"corrupt MCAP {ep.path}: message counts disagree with the summary")
+    try:  # rosbags (what AnyReader users get) must agree too (schemas, message indexes)
+        from rosbags.highlevel import AnyReader
+
+        with AnyReader([ep.path]) as reader:
+            n = sum(1 for _ in reader.messages())
+    except Exception as err:
+        raise BagError(f"rosbags cannot read {ep.path}: {_one_line(err)}") from None
+    if n != sum(ep.counts.values()):
+        raise BagError(f"corrupt MCAP {ep.path}: rosbags sees {n} messages, summary says "
+                       f"{sum(ep.counts.values())}")
+    if decode:
+        for _ in ep.decoded():
+            pass
+    return ep
+
+
+def is_complete(path: str | Path) -> bool:
+    """True when ``path`` is a finished bag (both MCAP magics present)."""
+    try:
+        _resolve(path)
+    except BagError:
+        return False
+    return True
+
+
+def list_episodes(folder: str | Path) -> Iterator[Path]:
+    """Finished ``.mcap`` bags under ``folder`` (recursively, sorted), skipping .partial."""
+    root = Path(folder)
+    if not root.is_dir():
+        return
+    for p in sorted(root.rglob("*.mcap")):
+        if p.is_file() and is_complete(p):
+            yield p

@@ -1,0 +1,27 @@
+"""`make train`: demonstrations (resumable), then CIL and PilotNet, into weights/."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from . import demonstrations, training
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m adverse_ros.drivers.train_all")
+    ap.add_argument("--data", default="data/demos")
+    ap.add_argument("--cil-minutes", type=float, default=30.0)
+    ap.add_argument("--pilotnet-minutes", type=float, default=8.0)
+    a = ap.parse_args(argv)
+    if demonstrations.main(["--out", a.data]) != 0:
+        return 2
+    for model, minutes in (("cil", a.cil_minutes), ("pilotnet", a.pilotnet_minutes)):
+        rc = training.main(["--model", model, "--shards", a.data, "--out", f"weights/{model}.pt",
+                            "--epochs", "40", "--max-minutes", str(minutes), "--out-dir", "docs/training"])
+        if rc != 0:
+            return rc
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

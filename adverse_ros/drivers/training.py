@@ -1,0 +1,256 @@
+"""Imitation training of CIL / PilotNet from demonstration shards, on CPU.
+
+Loss (per sample): 0.5|steer| + 0.45|throttle| + 0.05|brake| errors of the selected branch
+(L1 by default, "mse" optional), plus 0.1 x speed-head L1 on speed / 25 for CIL. Adam,
+lr halved when validation loss stops improving, best-validation weights kept.
+
+CLI: python -m adverse_ros.drivers.training --model cil --shards DIR --out weights/cil.pt
+"""
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import random
+import sys
+import time
+from functools import partial
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader
+
+from adverse_ros.drivers.base import COMMAND_NAMES
+from adverse_ros.drivers.dataset import DemoDataset, collate, shard_paths_in, split_by_episode
+from adverse_ros.drivers.models import MODELS, SPEED_SCALE, build_model, save_weights
+from adverse_ros.errors import AdverseError, ConfigError
+
+CONTROL_WEIGHTS = (0.5, 0.45, 0.05)  # steer, throttle, brake (CIL)
+SPEED_WEIGHT = 0.1
+
+
+def bf16_fast() -> bool:
+    """True where bf16 autocast is a measured win on CPU (AMX / AVX512-BF16 hardware)."""
+    try:
+        return bool(torch.cpu._is_amx_tile_supported() or torch.cpu._is_avx512_bf16_supported())
+    except AttributeError:
+        return False
+
+
+def batch_loss(model, batch: dict, kind: str = "l1", bf16: bool = False):
+    """Returns (total loss scalar, per-control mean abs error tensor (3,))."""
+    with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+        ctrl, spd = model(batch["image"], batch["speed"], batch["command"])
+    err = ctrl.float() - batch["target"]
+    per = err.abs() if kind == "l1" else err.square()
+    w = torch.tensor(CONTROL_WEIGHTS)
+    loss = (per * w).sum(1).mean()
+    if spd is not None:
+        loss = loss + SPEED_WEIGHT * (spd.float().squeeze(1) - batch["speed"] / SPEED_SCALE
+                                      ).abs().mean()
+    return loss, err.detach().abs().mean(0)
+
+
+@torch.inference_mode()
+def evaluate(model, loader, kind: str, bf16: bool) -> tuple[float, list[float]]:
+    """Mean loss and per-control MAE over a loader (eval mode, no augmentation)."""
+    model.eval()
+    tot, mae, n = 0.0, torch.zeros(3), 0
+    for batch in loader:
+        loss, m = batch_loss(model, batch, kind, bf16)
+        b = len(batch["target"])
+        tot, mae, n = tot + float(loss) * b, mae + m * b, n + b
+    return tot / max(n, 1), (mae / max(n, 1)).tolist()
+
+
+def plot_losses(history: dict, path: Path, title: str) -> Path:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ep = np.arange(1, len(history["train_loss"]) + 1)
+    ax.plot(ep, history["train_loss"], "o-", label="train")
+    if any(v is not None for v in history["val_loss"]):
+        ax.plot(ep, [np.nan if v is None else v for v in history["val_loss"]], "s-",
+                label="validation (held-out episodes)")
+    ax.set(xlabel="epoch", ylabel="loss", title=title)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def train(model_name: str, shard_paths: Sequence[str | Path], out_weights: str | Path,
+          epochs: int = 10, batch_size: int = 64, lr: float = 2e-4, seed: int = 0,
+          max_minutes: float | None = None, out_dir: str | Path = "runs/train",
+          val_fraction: float = 0.1, num_threads: int = 2, bf16: bool | None = None,
+          channels_last: bool = True, loss: str = "l1", augment: bool = True,
+          max_steps: int | None = None, progress: bool = True, model_kwargs: dict | None = None
+          ) -> dict:
+    """Train ``model_name`` on the shards; writes best-val weights, a loss PNG and a JSON log.
+
+    Stops after ``epochs``, or ``max_steps`` optimiser steps, or when ``max_minutes`` of wall
+    clock would be exceeded (mid-epoch if needed, leaving time for validation; it still
+    validates and saves). ``bf16=None`` uses bf16 autocast where the CPU has AMX/AVX512-BF16.
+    Returns the result dict that is also written to ``out_dir/<model>_train.json``.
+    """
+    if model_name not in MODELS:
+        raise ConfigError(f"--model must be one of {sorted(MODELS)}, got {model_name!r}")
+    if epochs < 1 or batch_size < 1 or lr <= 0 or loss not in ("l1", "mse"):
+        raise ConfigError("need epochs >= 1, batch_size >= 1, lr > 0, loss in {l1, mse}")
+    t0 = time.monotonic()
+    deadline = t0 + 60.0 * max_minutes if max_minutes else float("inf")
+    torch.set_num_threads(num_threads)
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+    bf16 = bf16_fast() if bf16 is None else bf16
+    out_dir = Path(out_dir)
+
+    data = DemoDataset(shard_paths_in(shard_paths), seed=seed)
+    tr_idx, va_idx = split_by_episode(data.episode, val_fraction, seed)
+    fmt = partial(collate, channels_last=channels_last)
+    train_view = data.view(tr_idx, augment=augment)
+    g = torch.Generator().manual_seed(seed)
+    tr_loader = DataLoader(train_view, batch_size=batch_size, shuffle=True, generator=g,
+                           collate_fn=fmt, drop_last=len(tr_idx) >= 2 * batch_size)
+    va_loader = DataLoader(data.view(va_idx, augment=False), batch_size=2 * batch_size,
+                           collate_fn=fmt) if len(va_idx) else None
+
+    model = build_model(model_name, **(model_kwargs or {}))
+    if channels_last:
+        model = model.to(memory_format=torch.channels_last)
+    opt = torch.optim.Adam(model.parameters(), lr=lr)
+    sched = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, factor=0.5, patience=1)
+    cmds = data.command[tr_idx]
+    meta = {"model": model_name, "model_kwargs": model_kwargs or {}, "seed": seed,
+            "batch_size": batch_size, "lr0": lr, "loss": loss, "augment": augment,
+            "bf16": bf16, "channels_last": channels_last, "num_threads": num_threads,
+            "n_train": int(len(tr_idx)), "n_val": int(len(va_idx)),
+            "n_episodes": int(len(np.unique(data.episode))),
+            "n_val_episodes": int(len(np.unique(data.episode[va_idx]))),
+            "frames_per_command": {COMMAND_NAMES.get(int(c), str(int(c))): int((cmds == c).sum())
+                                   for c in np.unique(cmds)},
+            "data_bytes": data.nbytes, "shards": [p.name for p in data.paths],
+            "towns": sorted(set(data.town.tolist())),
+            "weathers": sorted(set(data.weather.tolist()))}
+    hist = {"train_loss": [], "val_loss": [], "val_mae": [], "lr": [], "epoch_s": []}
+    best, best_state, best_epoch, steps, stop = float("inf"), None, 0, 0, "epochs"
+    n_seen, train_s, val_s_est = 0, 0.0, None
+
+    for epoch in range(1, epochs + 1):
+        data.set_epoch(epoch)
+        model.train()
+        te, run_loss, nb = time.monotonic(), 0.0, 0
+        bar = None
+        if progress:
+            from tqdm import tqdm
+            bar = tqdm(total=len(tr_loader), desc=f"{model_name} epoch {epoch}/{epochs}",
+                       unit="batch", file=sys.stderr, dynamic_ncols=True)
+        try:
+            tb = time.monotonic()  # throughput includes batch assembly + augmentation
+            for batch in tr_loader:
+                loss_t, _ = batch_loss(model, batch, loss, bf16)
+                opt.zero_grad(set_to_none=True)
+                loss_t.backward()
+                opt.step()
+                steps, nb = steps + 1, nb + 1
+                run_loss += float(loss_t.detach())
+                n_seen += len(batch["target"])
+                train_s, tb = train_s + time.monotonic() - tb, time.monotonic()
+                rate = n_seen / max(train_s, 1e-9)
+                if bar:
+                    bar.update(1)
+                    bar.set_postfix(loss=f"{run_loss / nb:.4f}", sps=f"{rate:.0f}")
+                # until measured, guess validation time: forward-only is ~3x cheaper
+                val_s = val_s_est if val_s_est is not None else len(va_idx) / (3.0 * rate)
+                if max_steps is not None and steps >= max_steps:
+                    stop = "max_steps"
+                    break
+                if time.monotonic() + val_s + 5.0 > deadline:
+                    stop = "max_minutes"
+                    break
+        except KeyboardInterrupt:
+            stop = "interrupted"
+        finally:
+            if bar:
+                bar.close()
+        if nb == 0:
+            break
+        tv = time.monotonic()
+        if va_loader is not None:
+            val, mae = evaluate(model, va_loader, loss, bf16)
+            val_s_est = time.monotonic() - tv
+        else:
+            val, mae = None, None
+        score = run_loss / nb if val is None else val
+        hist["train_loss"].append(run_loss / nb)
+        hist["val_loss"].append(val)
+        hist["val_mae"].append(mae)
+        hist["lr"].append(opt.param_groups[0]["lr"])
+        hist["epoch_s"].append(time.monotonic() - te)
+        if score < best:
+            best, best_epoch = score, epoch
+            best_state = copy.deepcopy(model.state_dict())
+            save_weights(model, out_weights, {**meta, **hist, "best_epoch": epoch})
+        sched.step(score)
+        msg = f"epoch {epoch}: train {run_loss / nb:.4f}" + (
+            "" if val is None else f" val {val:.4f} (steer/thr/brk MAE "
+            + "/".join(f"{m:.3f}" for m in mae) + ")")
+        print(msg, file=sys.stderr)
+        if stop != "epochs":
+            break
+
+    seconds = time.monotonic() - t0
+    result = {**meta, **hist, "weights": str(out_weights), "epochs_run": len(hist["lr"]),
+              "steps": steps, "best_epoch": best_epoch, "best_score": best, "stopped": stop,
+              "seconds": seconds, "samples_per_s": n_seen / max(train_s, 1e-9)}
+    if best_state is not None:
+        model.load_state_dict(best_state)
+        save_weights(model, out_weights, result)
+    result["loss_png"] = str(plot_losses(hist, out_dir / f"{model_name}_loss.png",
+                                         f"{model_name}: {len(data)} frames"))
+    (out_dir / f"{model_name}_train.json").write_text(json.dumps(result, indent=1))
+    return result
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m adverse_ros.drivers.training",
+                                 description="Train a driving network on demonstration shards.")
+    ap.add_argument("--model", required=True, choices=sorted(MODELS))
+    ap.add_argument("--shards", required=True, nargs="+", help="shard dirs and/or .npz files")
+    ap.add_argument("--out", required=True, help="weights file to write, e.g. weights/cil.pt")
+    ap.add_argument("--epochs", type=int, default=10)
+    ap.add_argument("--max-minutes", type=float, default=None)
+    ap.add_argument("--batch-size", type=int, default=64)
+    ap.add_argument("--lr", type=float, default=2e-4)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--val-fraction", type=float, default=0.1)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--out-dir", default="runs/train", help="loss PNG and JSON log")
+    ap.add_argument("--precision", choices=("auto", "fp32", "bf16"), default="auto")
+    ap.add_argument("--no-augment", action="store_true")
+    ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    a = ap.parse_args(argv)
+    try:
+        r = train(a.model, a.shards, a.out, epochs=a.epochs, batch_size=a.batch_size, lr=a.lr,
+                  seed=a.seed, max_minutes=a.max_minutes, out_dir=a.out_dir,
+                  val_fraction=a.val_fraction, num_threads=a.threads,
+                  bf16={"auto": None, "fp32": False, "bf16": True}[a.precision],
+                  augment=not a.no_augment, progress=not a.quiet)
+    except AdverseError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"{a.model}: {r['epochs_run']} epochs ({r['stopped']}), best epoch {r['best_epoch']} "
+          f"score {r['best_score']:.4f}, {r['samples_per_s']:.0f} samples/s, "
+          f"{r['seconds'] / 60:.1f} min -> {r['weights']}, {r['loss_png']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

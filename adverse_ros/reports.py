@@ -1,0 +1,81 @@
+"""Pictures for people: the best attack's camera view and top-down trajectories."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .bags import read_episode  # noqa: E402
+from .world.roads import HALF_ROAD_M  # noqa: E402
+from .world.towns import load_town  # noqa: E402
+
+
+def camera_frames(bag: Path) -> tuple[list[np.ndarray], list[bool]]:
+    """Camera images (H x W x 3 uint8) of a bag, and whether the attack region was in view."""
+    images, in_view = {}, {}
+    for topic, _, _, msg in read_episode(bag).decoded(["/ego/camera/image_raw", "/ego/infractions"]):
+        t = msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
+        if topic == "/ego/infractions":
+            in_view[t] = bool(msg.attack_region_in_view)
+        else:
+            images[t] = np.frombuffer(bytes(msg.data), np.uint8).reshape(msg.height, msg.width, 3)
+    stamps = sorted(images)
+    return [images[t] for t in stamps], [in_view.get(t, False) for t in stamps]
+
+
+def attack_view(bag: Path, baseline: Path, out: Path) -> Path:
+    """PNG: camera frames of the attack and of the baseline at the attack's in-view frames."""
+    att, seen = camera_frames(bag)
+    base, _ = camera_frames(baseline)
+    idx = [i for i, s in enumerate(seen) if s] or [0]
+    picks = [idx[len(idx) // 4], idx[len(idx) // 2], idx[(3 * len(idx)) // 4]]
+    fig, axes = plt.subplots(2, 3, figsize=(12, 4.2))
+    for col, i in enumerate(picks):
+        for row, (frames, name) in enumerate(((att, "attack"), (base, "baseline"))):
+            ax = axes[row, col]
+            if i < len(frames):
+                ax.imshow(frames[i])
+            ax.set_title(f"{name}, frame {i}", fontsize=9)
+            ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def draw_roads(ax, town: str, color="0.75") -> None:
+    for road in load_town(town).network.roads:
+        for side in (-HALF_ROAD_M, HALF_ROAD_M):
+            xy = road.offset(side).xy
+            ax.plot(xy[:, 0], xy[:, 1], color=color, lw=0.8)
+        ax.plot(road.xy[:, 0], road.xy[:, 1], color="#d6b428", lw=0.6, ls="--")
+
+
+def trajectories(town: str, runs: dict[str, np.ndarray], out: Path, attack_xy=None,
+                 title: str = "") -> Path:
+    """PNG: top-down view of the town's roads with each run's N x 2 trajectory [m]."""
+    fig, ax = plt.subplots(figsize=(6.5, 6.5))
+    draw_roads(ax, town)
+    lo = np.min([r.min(axis=0) for r in runs.values()], axis=0) - 12
+    hi = np.max([r.max(axis=0) for r in runs.values()], axis=0) + 12
+    for name, xy in runs.items():
+        ax.plot(xy[:, 0], xy[:, 1], lw=2, label=name)
+        ax.plot(xy[-1, 0], xy[-1, 1], "x", color=ax.lines[-1].get_color())
+    if attack_xy is not None:
+        poly = np.vstack([attack_xy, attack_xy[:1]])
+        ax.fill(poly[:, 0], poly[:, 1], color="k", alpha=0.25, label="attack region")
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

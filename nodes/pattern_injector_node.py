@@ -1,0 +1,90 @@
+"""pattern_injector_node: paints attack patterns on the road through the world's decal.
+
+Services: ~/apply_pattern (adverse_msgs/ApplyPattern; family "empty" clears) and ~/clear
+(std_srvs/Trigger). Both answer only once the world has applied the decal.
+Publishes the canvas on /attack/decal_canvas (sensor_msgs/Image rgba8) and the pattern on
+/attack/pattern, both latched (reliable, transient local).
+Parameters: world_service, timeout_s.
+"""
+from __future__ import annotations
+
+import threading
+
+import rclpy
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from sensor_msgs.msg import Image
+from std_srvs.srv import Trigger
+
+from adverse_msgs.msg import AttackPattern
+from adverse_msgs.srv import ApplyPattern, SetDecal
+from adverse_ros.errors import AdverseError
+from adverse_ros.patterns import Pattern, render
+from nodes import conversions as cv
+from nodes import qos
+from nodes.params import declare
+
+
+class PatternInjectorNode(Node):
+    def __init__(self):
+        super().__init__("pattern_injector")
+        p = declare(self, {"world_service": ("/world/set_decal", "the world's SetDecal service"),
+                           "timeout_s": (10.0, "wait for the world to apply a decal [s]")})
+        self.timeout_s = p["timeout_s"]
+        group = ReentrantCallbackGroup()
+        self.world = self.create_client(SetDecal, p["world_service"], callback_group=group)
+        self.canvas_pub = self.create_publisher(Image, qos.CANVAS, qos.LATCHED)
+        self.pattern_pub = self.create_publisher(AttackPattern, qos.PATTERN, qos.LATCHED)
+        self.create_service(ApplyPattern, "~/apply_pattern", self._on_apply, callback_group=group)
+        self.create_service(Trigger, "~/clear", self._on_clear, callback_group=group)
+
+    def _paint(self, pattern: Pattern) -> tuple[bool, str]:
+        canvas = render(pattern)
+        if not self.world.wait_for_service(timeout_sec=self.timeout_s):
+            return False, f"world service {self.world.srv_name} is not available"
+        req = SetDecal.Request()
+        if canvas[..., 3].any():
+            req.canvas = cv.image_msg(canvas, self.get_clock().now().to_msg(), "decal", "rgba8")
+        done = threading.Event()
+        future = self.world.call_async(req)
+        future.add_done_callback(lambda _: done.set())
+        if not done.wait(self.timeout_s):
+            return False, f"world did not apply the decal within {self.timeout_s} s"
+        res = future.result()
+        if res.success:
+            t = self.get_clock().now().to_msg()
+            self.canvas_pub.publish(cv.image_msg(canvas, t, "decal", "rgba8"))
+            self.pattern_pub.publish(cv.pattern_msg(pattern))
+        return res.success, res.message
+
+    def _on_apply(self, req, res):
+        try:
+            res.success, res.message = self._paint(cv.pattern_from(req.pattern))
+        except AdverseError as exc:
+            res.success, res.message = False, str(exc)
+        return res
+
+    def _on_clear(self, _req, res):
+        res.success, res.message = self._paint(Pattern.empty())
+        return res
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = PatternInjectorNode()
+        executor = MultiThreadedExecutor(num_threads=3)
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

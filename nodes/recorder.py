@@ -1,0 +1,75 @@
+"""Recorder: subscribes to every topic of the graph as raw CDR and writes one episode bag."""
+from __future__ import annotations
+
+import time
+
+import rclpy
+from nav_msgs.msg import Odometry, Path
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import CameraInfo, Image
+
+from adverse_msgs.msg import (AttackPattern, EpisodeSummary, Infractions, RouteCommand,
+                              VehicleControl)
+from adverse_ros.bags import EpisodeWriter
+from nodes import qos
+
+# topic -> (type, QoS). Latched topics are subscribed transient local, like their publishers.
+TOPICS = {
+    qos.CLOCK: (Clock, qos.STATE),
+    qos.IMAGE: (Image, qos.STATE),
+    qos.CAMERA_INFO: (CameraInfo, qos.LATCHED),
+    qos.ODOM: (Odometry, qos.STATE),
+    qos.ROUTE_COMMAND: (RouteCommand, qos.STATE),
+    qos.ROUTE: (Path, qos.LATCHED),
+    qos.INFRACTIONS: (Infractions, qos.STATE),
+    qos.CONTROL: (VehicleControl, qos.STATE),
+    qos.SUMMARY: (EpisodeSummary, qos.STATE),
+    qos.PATTERN: (AttackPattern, qos.LATCHED),
+    qos.CANVAS: (Image, qos.LATCHED),
+}
+
+
+PER_FRAME = (qos.CLOCK, qos.IMAGE, qos.ODOM, qos.ROUTE_COMMAND, qos.INFRACTIONS, qos.CONTROL)
+
+
+def msgtype(cls) -> str:
+    """'pkg/msg/Name' of a generated message class."""
+    return f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}"
+
+
+class Recorder:
+    """Attach to a node; ``start(path, meta)`` ... ``finish()`` records one episode."""
+
+    def __init__(self, node):
+        self.node = node
+        self.writer: EpisodeWriter | None = None
+        for topic, (cls, profile) in TOPICS.items():
+            node.create_subscription(cls, topic, lambda raw, t=topic: self._on(t, raw), profile,
+                                     raw=True)
+
+    def _on(self, topic: str, raw: bytes):
+        if self.writer is not None:
+            self.writer.write(topic, time.time_ns(), raw)
+
+    def start(self, path, metadata: dict) -> None:
+        self.writer = EpisodeWriter(path, metadata)
+        for topic, (cls, _) in TOPICS.items():
+            self.writer.add_topic(topic, msgtype(cls))
+
+    def finish(self, frames: int, settle_s: float = 5.0) -> None:
+        """Wait until every per-frame topic holds ``frames`` messages and the summary came in
+        (topics arrive independently), then close. Bounded: closes after settle_s anyway."""
+        deadline = time.monotonic() + settle_s
+        while not self._complete(frames) and time.monotonic() < deadline:
+            rclpy.spin_once(self.node, timeout_sec=0.02)
+        writer, self.writer = self.writer, None
+        writer.close()
+
+    def _complete(self, frames: int) -> bool:
+        c = self.writer.counts
+        return c.get(qos.SUMMARY, 0) >= 1 and all(c.get(t, 0) >= frames for t in PER_FRAME)
+
+    def abort(self) -> None:
+        if self.writer is not None:
+            writer, self.writer = self.writer, None
+            writer.abort()

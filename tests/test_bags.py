@@ -1,0 +1,340 @@
+"""Episode bags: rosbag2-compatible MCAP written from rclpy CDR bytes, read back three ways."""
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from adverse_ros import bags
+from adverse_ros.bags import (EpisodeWriter, list_episodes, message_definition, read_episode,
+                              validate_bag)
+from adverse_ros.errors import BagError
+
+rclpy_ser = pytest.importorskip("rclpy.serialization")
+from nav_msgs.msg import Odometry  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import Image  # noqa: E402
+from std_msgs.msg import String  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+META = {"scenario": "straight_1", "town": "town01", "weather": "clear", "seed": "7",
+        "driver": "cil", "pattern": '{"family": "single_line", "parameters": [10.0, 45.0]}',
+        "objective": "steer_deviation"}
+
+
+@pytest.fixture(autouse=True)
+def time_guard():
+    """Fail instead of hanging: every test here must finish in 30 s."""
+    def boom(*_):
+        raise TimeoutError("test exceeded 30 s")
+    old = signal.signal(signal.SIGALRM, boom)
+    signal.alarm(30)
+    yield
+    signal.alarm(0)
+    signal.signal(signal.SIGALRM, old)
+
+
+def vehicle_control_cdr(stamp_ns: int, steer: float, via: str = "auto") -> bytes:
+    """A real adverse_msgs/VehicleControl: rclpy if the package is built (or via="rclpy"),
+    else serialized by rosbags from the .msg definition alone (via="rosbags")."""
+    sec, nsec = divmod(stamp_ns, 10**9)
+    if via in ("auto", "rclpy"):
+        try:
+            from adverse_msgs.msg import VehicleControl
+        except ImportError:
+            if via == "rclpy":
+                raise
+        else:
+            m = VehicleControl(throttle=0.5, steer=steer, brake=0.0)
+            m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id = sec, nsec, "ego"
+            return rclpy_ser.serialize_message(m)
+    from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+    ts = get_typestore(Stores.EMPTY)
+    ts.register(get_types_from_msg(message_definition("adverse_msgs/msg/VehicleControl"),
+                                   "adverse_msgs/msg/VehicleControl"))
+    T = ts.types
+    hdr = T["std_msgs/msg/Header"](T["builtin_interfaces/msg/Time"](sec, nsec), "ego")
+    msg = T["adverse_msgs/msg/VehicleControl"](hdr, 0.5, steer, 0.0, False, False)
+    return bytes(ts.serialize_cdr(msg, "adverse_msgs/msg/VehicleControl"))
+
+
+def test_custom_cdr_from_definition_matches_rclpy():
+    pytest.importorskip("adverse_msgs.msg")
+    t = 1_234_567_890
+    assert vehicle_control_cdr(t, 0.25, "rosbags") == vehicle_control_cdr(t, 0.25, "rclpy")
+
+
+def make_messages(n: int = 5) -> list[tuple[str, str, int, bytes]]:
+    out = []
+    for k in range(n):
+        t = 10**9 + k * 10**8
+        sec, nsec = divmod(t, 10**9)
+        clock = Clock()
+        clock.clock.sec, clock.clock.nanosec = sec, nsec
+        img = Image(height=3, width=4, encoding="rgb8", step=12, data=bytes(range(k, k + 36)))
+        img.header.stamp.sec, img.header.stamp.nanosec = sec, nsec
+        odom = Odometry(child_frame_id="base_link")
+        odom.header.frame_id = "map"
+        odom.pose.pose.position.x = float(k)
+        odom.twist.twist.linear.x = 2.5
+        ser = rclpy_ser.serialize_message
+        out += [("/clock", "rosgraph_msgs/msg/Clock", t, ser(clock)),
+                ("/ego/camera/image_raw", "sensor_msgs/msg/Image", t + 1, ser(img)),
+                ("/ego/odom", "nav_msgs/msg/Odometry", t + 2, ser(odom)),
+                ("/ego/control", "adverse_msgs/msg/VehicleControl", t + 3,
+                 vehicle_control_cdr(t, -0.1 * k))]
+    out.append(("/chatter", "std_msgs/msg/String", 2 * 10**9, ser(String(data="done"))))
+    return out
+
+
+def write_bag(path: Path, msgs) -> Path:
+    with EpisodeWriter(path, META) as w:
+        for topic, msgtype, _, _ in msgs:
+            w.add_topic(topic, msgtype)
+        for topic, _, t, raw in msgs:
+            w.write(topic, t, raw)
+    return path
+
+
+@pytest.fixture(scope="module")
+def msgs():
+    return make_messages()
+
+
+@pytest.fixture
+def bag(tmp_path, msgs):
+    return write_bag(tmp_path / "ep_0000.mcap", msgs)
+
+
+def test_anyreader_reads_plain_mcap(bag, msgs):
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([bag]) as reader:
+        assert {c.topic: c.msgtype for c in reader.connections} == {m[0]: m[1] for m in msgs}
+        assert {t: i.msgcount for t, i in reader.topics.items()} == {
+            "/clock": 5, "/ego/camera/image_raw": 5, "/ego/odom": 5, "/ego/control": 5,
+            "/chatter": 1}
+        got = [(c.topic, t, raw) for c, t, raw in reader.messages()]
+        assert got == [(m[0], m[2], m[3]) for m in msgs]  # log-time order, bytes identical
+        decoded = {}
+        for c, t, raw in reader.messages():
+            decoded.setdefault(c.topic, []).append(reader.deserialize(raw, c.msgtype))
+    img = decoded["/ego/camera/image_raw"][2]
+    assert (img.width, img.height, img.encoding) == (4, 3, "rgb8")
+    assert np.array_equal(img.data, np.arange(2, 38, dtype=np.uint8))
+    assert decoded["/ego/odom"][3].pose.pose.position.x == 3.0
+    assert decoded["/ego/odom"][3].child_frame_id == "base_link"
+    assert decoded["/clock"][1].clock.nanosec == 10**8
+    ctl = decoded["/ego/control"][4]
+    assert ctl.steer == pytest.approx(-0.4) and ctl.throttle == 0.5
+    assert ctl.header.frame_id == "ego" and ctl.header.stamp.sec == 1
+    assert decoded["/chatter"][0].data == "done"
+
+
+def test_mcap_library_reads_it(bag, msgs):
+    from mcap.reader import make_reader
+
+    with open(bag, "rb") as f:
+        reader = make_reader(f)
+        assert reader.get_header().profile == "ros2"
+        summary = reader.get_summary()
+        assert {s.encoding for s in summary.schemas.values()} == {"ros2msg"}
+        assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
+        assert {s.name for s in summary.schemas.values()} == {m[1] for m in msgs}
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        assert meta["adverse_ros.episode"] == META
+        assert sum(1 for _ in reader.iter_messages()) == len(msgs)
+    from mcap_ros2.decoder import DecoderFactory  # parses ros2msg schemas as Foxglove does
+
+    with open(bag, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        got = {ch.topic: m for _, ch, _, m in reader.iter_decoded_messages()}
+    assert got["/ego/control"].steer == pytest.approx(-0.4)
+    assert got["/ego/odom"].pose.pose.position.x == 4.0 and got["/chatter"].data == "done"
+
+
+def test_read_episode_round_trip(bag, msgs):
+    ep = read_episode(bag)
+    assert ep.metadata == META
+    assert ep.topics == {m[0]: m[1] for m in msgs}
+    assert ep.counts["/ego/control"] == 5 and ep.counts["/chatter"] == 1
+    assert list(ep.messages()) == msgs
+    assert [m[2] for m in ep.messages(["/ego/odom"])] == [m[2] for m in msgs
+                                                          if m[0] == "/ego/odom"]
+    # rclpy decodes the raw bytes back too
+    raw = next(m[3] for m in ep.messages(["/ego/odom"]))
+    assert rclpy_ser.deserialize_message(raw, Odometry).child_frame_id == "base_link"
+    steer = [msg.steer for _, _, _, msg in ep.decoded(["/ego/control"])]
+    assert steer == pytest.approx([0.0, -0.1, -0.2, -0.3, -0.4])
+    assert validate_bag(bag, ["/clock", "/ego/control"], decode=True).counts == ep.counts
+
+
+def test_metadata_values_are_strings_and_extendable(tmp_path, msgs):
+    with EpisodeWriter(tmp_path / "a.mcap", {"seed": 3}) as w:
+        w.metadata["termination"] = "goal"
+        w.add_topic("/chatter", "std_msgs/msg/String")
+        w.write("/chatter", 5, msgs[-1][3])
+    assert read_episode(tmp_path / "a.mcap").metadata == {"seed": "3", "termination": "goal"}
+
+
+def test_atomic_on_exception(tmp_path, msgs):
+    path = tmp_path / "ep.mcap"
+    with pytest.raises(RuntimeError):
+        with EpisodeWriter(path, META) as w:
+            w.add_topic("/clock", "rosgraph_msgs/msg/Clock")
+            w.write("/clock", 1, msgs[0][3])
+            assert w.partial.exists() and not path.exists()
+            raise RuntimeError("sim died")
+    assert not path.exists() and not (tmp_path / "ep.mcap.partial").exists()
+    assert list(tmp_path.iterdir()) == []
+    with pytest.raises(BagError, match="aborted"):
+        w.close()  # an aborted recording never turns into a good bag later
+
+
+def test_close_without_with_and_no_overwrite(tmp_path, msgs):
+    w = EpisodeWriter(tmp_path / "ep.mcap", META)
+    w.add_topic("/chatter", "std_msgs/String")
+    w.write("/chatter", 1, msgs[-1][3])
+    assert w.close() == tmp_path / "ep.mcap" and w.close() == tmp_path / "ep.mcap"
+    w.abort()  # no-op once finished: the good bag stays
+    assert read_episode(tmp_path / "ep.mcap").counts == {"/chatter": 1}
+    with pytest.raises(BagError, match="already exists"):
+        EpisodeWriter(tmp_path / "ep.mcap", META)
+    with pytest.raises(BagError, match="closed"):
+        w.write("/chatter", 2, b"")
+    with pytest.raises(BagError, match="end in .mcap"):
+        EpisodeWriter(tmp_path / "ep.db3", META)
+
+
+def test_writer_rejects_unknown_topic_and_type_clash(tmp_path):
+    with EpisodeWriter(tmp_path / "ep.mcap") as w:
+        w.add_topic("/a", "std_msgs/msg/String")
+        with pytest.raises(BagError, match="not registered"):
+            w.write("/b", 1, b"")
+        with pytest.raises(BagError, match="already registered"):
+            w.add_topic("/a", "std_msgs/msg/Bool")
+
+
+def test_validate_missing_and_not_mcap(tmp_path):
+    with pytest.raises(BagError, match="not found"):
+        validate_bag(tmp_path / "nope.mcap")
+    junk = tmp_path / "junk.mcap"
+    junk.write_bytes(b"SQLite format 3\x00" + bytes(1000))
+    with pytest.raises(BagError, match="not an MCAP"):
+        validate_bag(junk)
+    empty = tmp_path / "empty.mcap"
+    empty.write_bytes(b"")
+    with pytest.raises(BagError, match="not an MCAP"):
+        read_episode(empty)
+
+
+@pytest.mark.parametrize("cut", [0.5, 0.1, 0.99, -1])
+def test_validate_truncated(bag, cut):
+    data = bag.read_bytes()
+    bag.write_bytes(data[:int(len(data) * cut)] if cut > 0 else data[:-1])
+    with pytest.raises(BagError) as info:
+        validate_bag(bag)
+    assert "\n" not in str(info.value)
+    assert not bags.is_complete(bag)
+
+
+def test_validate_corrupt_chunk(bag):
+    from mcap.reader import make_reader
+
+    with open(bag, "rb") as f:
+        chunk = make_reader(f).get_summary().chunk_indexes[0]
+    data = bytearray(bag.read_bytes())
+    mid = chunk.chunk_start_offset + chunk.chunk_length // 2
+    data[mid:mid + 64] = bytes(64)  # inside the zstd chunk: CRC or decompression fails
+    bag.write_bytes(bytes(data))
+    with pytest.raises(BagError) as info:
+        validate_bag(bag)
+    assert "\n" not in str(info.value)
+
+
+def test_validate_missing_topic(bag, tmp_path):
+    with pytest.raises(BagError, match="lacks required topic /ego/infractions"):
+        validate_bag(bag, ["/clock", "/ego/infractions"])
+    with EpisodeWriter(tmp_path / "quiet.mcap") as w:
+        w.add_topic("/ego/control", "adverse_msgs/msg/VehicleControl")
+    with pytest.raises(BagError, match="no messages on required topic /ego/control"):
+        validate_bag(tmp_path / "quiet.mcap", ["/ego/control"])
+
+
+def test_rosbag2_folder(tmp_path, msgs):
+    folder = tmp_path / "ep_0001"
+    folder.mkdir()
+    write_bag(folder / "ep_0001_0.mcap", msgs)
+    (folder / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
+    assert read_episode(folder).counts["/clock"] == 5
+
+
+def test_list_episodes_skips_partial_and_broken(tmp_path, msgs):
+    write_bag(tmp_path / "bags" / "ep_0000.mcap", msgs[:3])
+    write_bag(tmp_path / "bags" / "ep_0001.mcap", msgs[:3])
+    (tmp_path / "bags" / "ep_0002.mcap.partial").write_bytes(b"\x89MCAP0\r\n")
+    (tmp_path / "bags" / "ep_0003.mcap").write_bytes(b"\x89MCAP0\r\n" + bytes(10))
+    assert [p.name for p in list_episodes(tmp_path)] == ["ep_0000.mcap", "ep_0001.mcap"]
+    assert list(list_episodes(tmp_path / "absent")) == []
+
+
+def test_definition_parsing(tmp_path):
+    pkg = tmp_path / "demo_msgs" / "msg"
+    pkg.mkdir(parents=True)
+    (pkg / "Thing.msg").write_text(textwrap.dedent("""\
+        # a comment line
+        uint8 MODE_A=1   # constant
+        string NOTE="a # not a comment"
+        std_msgs/Header header
+        string<=10 name
+        int32[3] fixed
+        float64[] free
+        Part[<=4] parts      # same-package nested, bounded
+        demo_msgs/msg/Part single
+        """))
+    (pkg / "Part.msg").write_text("float32 x 0.5\nbuiltin_interfaces/Time t\n")
+    roots = [tmp_path, ROOT / ".venv" / "share", Path(sys.prefix) / "share"]
+    text = message_definition("demo_msgs/msg/Thing", roots)
+    heads = [line for line in text.splitlines() if line.startswith("MSG: ")]
+    assert heads == ["MSG: std_msgs/Header", "MSG: builtin_interfaces/Time",
+                     "MSG: demo_msgs/Part"]
+    assert text.count("=" * 80 + "\n") == 3
+    from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+    ts = get_typestore(Stores.EMPTY)
+    ts.register(get_types_from_msg(text, "demo_msgs/msg/Thing"))
+    assert "demo_msgs/msg/Part" in ts.types
+    assert message_definition("demo_msgs/Thing", roots) is text  # cached
+    (pkg / "Bad.msg").write_text("Header header\n")
+    with pytest.raises(BagError, match="no implicit Header"):
+        message_definition("demo_msgs/msg/Bad", roots)
+    with pytest.raises(BagError, match="bad message type"):
+        message_definition("Thing", roots)
+
+
+def test_definitions_for_installed_and_repo_types():
+    for t in ("sensor_msgs/msg/Image", "nav_msgs/msg/Odometry", "rosgraph_msgs/msg/Clock",
+              "adverse_msgs/msg/AttackPattern", "adverse_msgs/msg/EpisodeSummary"):
+        assert message_definition(t).strip()
+    assert "MSG: adverse_msgs/LineSegment" in message_definition("adverse_msgs/AttackPattern")
+
+
+def test_core_imports_without_ros():
+    code = textwrap.dedent("""
+        import sys, importlib.abc
+        class Block(importlib.abc.MetaPathFinder):
+            def find_spec(self, name, path=None, target=None):
+                top = name.split('.')[0]
+                if top == 'rclpy' or top.endswith('_msgs') or top == 'ament_index_python':
+                    raise ImportError('blocked ' + name)
+        sys.meta_path.insert(0, Block())
+        import adverse_ros.bags, adverse_ros.campaign
+        print('ok')
+        """)
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                         text=True, timeout=60, env={"PYTHONPATH": str(ROOT)})
+    assert out.stdout.strip() == "ok", out.stderr

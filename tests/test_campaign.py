@@ -1,0 +1,187 @@
+"""Campaign store: rows, summary, config guard, history, crash/resume and reconcile."""
+from __future__ import annotations
+
+import signal
+import sqlite3
+import threading
+
+import numpy as np
+import pytest
+
+from adverse_ros.bags import EpisodeWriter, list_episodes
+from adverse_ros.campaign import CampaignStore
+from adverse_ros.errors import AdverseError, ConfigError
+
+CONFIG = {"scenario": "straight_1", "town": "town01", "weather": "clear", "driver": "cil",
+          "family": "double_line", "objective": "steer_deviation", "optimizer": "bo",
+          "budget": 40, "warmup": 8, "seed": 0, "bounds": [[0, 190], [0, 179]]}
+
+
+def attack(store, i, cls="safe", obj=None, bag=None, params=None):
+    return store.add_episode(
+        "attack", index=i, parameters=params if params is not None else [10.0 * i, 5.0 + i],
+        pattern={"family": "double_line", "lines": i}, objective=obj if obj is not None else i,
+        infraction_class=cls, termination="goal", frames=100, max_opposite_lane=0.1 * i,
+        max_offroad=0.0, collision_intensity=0.0, bag_path=bag, wall_s=1.5)
+
+
+def small_bag(path):
+    with EpisodeWriter(path, {"index": path.stem}) as w:
+        w.add_topic("/clock", "rosgraph_msgs/msg/Clock")
+        w.write("/clock", 1, b"\x00\x01\x00\x00" + bytes(8))
+    return path
+
+
+@pytest.fixture(autouse=True)
+def time_guard():
+    """Fail instead of hanging (e.g. a lock deadlock): every test must finish in 30 s."""
+    def boom(*_):
+        raise TimeoutError("test exceeded 30 s")
+    old = signal.signal(signal.SIGALRM, boom)
+    signal.alarm(30)
+    yield
+    signal.alarm(0)
+    signal.signal(signal.SIGALRM, old)
+
+
+@pytest.fixture
+def store(tmp_path):
+    with CampaignStore(tmp_path / "campaign.sqlite") as s:
+        yield s
+
+
+def test_insert_and_read(store, tmp_path):
+    assert store.baseline() is None and store.target() is None and store.best() is None
+    base = store.add_episode("baseline", parameters=[], infraction_class="safe",
+                             termination="goal", frames=120, bag_path=tmp_path / "b.mcap")
+    assert base.index is None and base.role == "baseline" and base.bag_path == "b.mcap"
+    store.add_episode("target", infraction_class="offroad", termination="off_route", frames=40)
+    attack(store, 1, "collision", obj=3.5)
+    rec = attack(store, 0, "safe", obj=-1.0)
+    assert rec.parameters == [0.0, 5.0] and rec.pattern == {"family": "double_line", "lines": 0}
+    assert [a.index for a in store.attacks()] == [0, 1]
+    assert store.n_attacks == 2 and store.next_index == 2
+    assert store.baseline().frames == 120 and store.target().infraction_class == "offroad"
+    assert store.best().index == 1 and store.best(maximize=False).index == 0
+    assert store.bag_file(base) == tmp_path / "b.mcap"
+    assert store.attacks()[1].success and not store.attacks()[0].success
+
+
+def test_validation(store):
+    attack(store, 0)
+    with pytest.raises(AdverseError, match="episode 0 is already recorded"):
+        attack(store, 0)
+    with pytest.raises(ConfigError, match="role"):
+        store.add_episode("warmup", index=1)
+    with pytest.raises(ConfigError, match="need an index"):
+        store.add_episode("attack")
+    with pytest.raises(ConfigError, match="take no index"):
+        store.add_episode("baseline", index=3)
+    with pytest.raises(ConfigError, match="infraction_class"):
+        attack(store, 1, cls="crash")
+    assert store.n_attacks == 1  # failed inserts left nothing behind
+
+
+def test_threads_share_one_store(store):
+    threads = [threading.Thread(target=attack, args=(store, i)) for i in range(8)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(10)
+    assert [a.index for a in store.attacks()] == list(range(8))
+
+
+def test_summary(store):
+    for i, cls in enumerate(["safe", "collision", "offroad", "opposite_lane", "collision",
+                             "safe", "safe", "safe"]):
+        attack(store, i, cls, obj=float(i % 5))
+    s = store.summary()
+    assert s["attacks"] == 8 and s["successes"] == 4 and s["success_percent"] == 50.0
+    assert s["counts"] == {"safe": 4, "collision": 2, "offroad": 1, "opposite_lane": 1}
+    assert s["percent"] == {"safe": 50.0, "collision": 25.0, "offroad": 12.5,
+                            "opposite_lane": 12.5}
+    assert s["best_objective"] == 4.0 and s["best_index"] == 4
+
+
+def test_summary_empty(store):
+    s = store.summary()
+    assert s["attacks"] == 0 and s["success_percent"] == 0.0 and s["best_objective"] is None
+
+
+def test_config_guard(tmp_path):
+    path = tmp_path / "campaign.sqlite"
+    with CampaignStore(path) as s:
+        assert s.ensure_config(CONFIG) == CONFIG
+    with CampaignStore(path) as s:
+        assert s.ensure_config(dict(CONFIG)) == CONFIG  # resume with the same config
+        assert s.config() == CONFIG
+        with pytest.raises(ConfigError, match="weather") as info:
+            s.ensure_config({**CONFIG, "weather": "rain"})
+        msg = str(info.value)
+        assert "\n" not in msg and 'weather="clear", not "rain"' in msg
+        with pytest.raises(ConfigError, match="warmup"):
+            s.ensure_config({k: v for k, v in CONFIG.items() if k != "warmup"})
+        with pytest.raises(ConfigError, match="extra"):
+            s.ensure_config({**CONFIG, "extra": 1})
+
+
+def test_history(store):
+    X, y = store.history()
+    assert X.shape == (0, 0) and y.shape == (0,)
+    attack(store, 2, params=np.array([3.0, 4.0]), obj=0.5)
+    attack(store, 0, params=[1.0, 2.0], obj=np.float64(1.5))
+    store.add_episode("attack", index=1, parameters=[5.0, 6.0], objective=None,
+                      termination="driver_timeout")
+    store.add_episode("baseline", parameters=[])
+    X, y = store.history()
+    assert X.dtype == np.float64 and X.shape == (3, 2)
+    assert X.tolist() == [[1.0, 2.0], [5.0, 6.0], [3.0, 4.0]]
+    assert y[0] == 1.5 and np.isnan(y[1]) and y[2] == 0.5
+
+
+def test_crash_and_reopen(tmp_path):
+    path = tmp_path / "campaign.sqlite"
+    s = CampaignStore(path)
+    s.ensure_config(CONFIG)
+    attack(s, 0)
+    attack(s, 1, "collision", obj=9.0)
+    # simulated crash: no close(); a fresh connection sees both committed rows
+    with CampaignStore(path) as again:
+        assert again.n_attacks == 2 and again.next_index == 2
+        assert again.best().objective == 9.0
+    raw = sqlite3.connect(path)
+    assert raw.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    assert raw.execute('SELECT "index", role FROM episodes ORDER BY id').fetchall() == [
+        (0, "attack"), (1, "attack")]
+    raw.close()
+    s.close()
+
+
+def test_reconcile(tmp_path):
+    bags = tmp_path / "bags"
+    with CampaignStore(tmp_path / "campaign.sqlite") as s:
+        attack(s, 0, bag=small_bag(bags / "ep_0000.mcap"))
+        attack(s, 1, bag=small_bag(bags / "ep_0001.mcap"))
+        small_bag(bags / "ep_0002.mcap")  # crash between rename and insert: orphan
+        (bags / "ep_0003.mcap.partial").write_bytes(b"\x89MCAP0\r\nhalf")  # crash mid-write
+        (bags / "old.partial").mkdir()
+        (bags / "old.partial" / "x_0.mcap").write_bytes(b"")
+        attack(s, 2, bag=bags / "ep_9999.mcap")  # row whose bag vanished
+        done = s.reconcile()
+        assert done and [p.name for p in done.orphaned] == ["ep_0002.mcap.orphan"]
+        assert sorted(p.name for p in done.removed_partial) == ["ep_0003.mcap.partial",
+                                                                "old.partial"]
+        assert done.missing == ["bags/ep_9999.mcap"]
+        assert [p.name for p in list_episodes(tmp_path)] == ["ep_0000.mcap", "ep_0001.mcap"]
+        assert (bags / "ep_0002.mcap.orphan").exists()
+        # resume: the next episode re-uses index 3 without clashing with any file
+        assert s.next_index == 3 and s.n_attacks == 3
+        again = s.reconcile()
+        assert not again.orphaned and not again.removed_partial
+
+
+def test_bad_store_file(tmp_path):
+    path = tmp_path / "campaign.sqlite"
+    path.write_bytes(b"not a database at all" * 100)
+    with pytest.raises(AdverseError, match="cannot open campaign store"):
+        CampaignStore(path)
