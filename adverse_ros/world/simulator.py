@@ -85,10 +85,10 @@ class World:
     def _ensure_town(self, town: str):
         if self.town is None or self.town.name != town or (
                 self.scene is not None and self.scene.texture_loads > self.cfg.max_texture_loads):
+            new = load_town(town)                 # raises on a bad name before closing
             if self.scene is not None:
                 self.scene.close()
-            self.town = load_town(town)
-            self.scene = Scene(self.town)
+            self.town, self.scene = new, Scene(new)
             self._decal_dirty = True
 
     def set_decal(self, canvas: np.ndarray | None) -> None:

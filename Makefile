@@ -1,0 +1,65 @@
+# adverse_ros developer entry points. GNU make; needs only python3.11 on PATH (plus cmake
+# and a C/C++ compiler for the adverse_msgs build).
+#
+#   make install   .venv + root project (editable, dev+build extras) + adverse_msgs
+#   make test      pytest
+#   make run       one closed-loop run of the graph (RUN_ARGS)
+#   make train     train the driver networks
+#   make bench     every bench/*.py in turn
+#   make clean     build dirs (keeps .venv)
+
+SHELL := bash
+.SHELLFLAGS := -euo pipefail -c
+.DEFAULT_GOAL := install
+.DELETE_ON_ERROR:
+
+PYTHON_BOOT ?= python3.11
+VENV        := .venv
+PY          := $(VENV)/bin/python
+# pip never prompts; torch etc. that are installed are never re-fetched (no --upgrade).
+PIP         := $(PY) -m pip --no-input --disable-pip-version-check
+export PIP_NO_INPUT := 1
+
+PYTEST    ?= $(PY) -m pytest -q tests
+RUN_ARGS  ?= drive --scenario right_turn --town town_a
+TRAIN     ?= $(PY) -m adverse_ros.drivers.train_all
+
+STAMP_VENV := $(VENV)/.stamp-venv
+STAMP_DEPS := $(VENV)/.stamp-deps
+STAMP_MSGS := $(VENV)/.stamp-msgs
+
+# Inputs of the adverse_msgs build (its persistent build dir excluded).
+MSGS_SRCS := $(shell find msgs_py -path msgs_py/build -prune -o -type f -print 2>/dev/null)
+
+.PHONY: install test run train bench clean
+
+install: $(STAMP_MSGS)
+
+$(STAMP_VENV):
+	@test -x $(PY) || $(PYTHON_BOOT) -m venv $(VENV)
+	@# The root project is built without isolation; Python 3.11's bundled setuptools is too old.
+	$(PIP) install -q "setuptools>=70.1"
+	@touch $@
+
+$(STAMP_DEPS): pyproject.toml $(STAMP_VENV)
+	$(PIP) install --no-build-isolation -e '.[dev,build]'
+	@touch $@
+
+$(STAMP_MSGS): $(MSGS_SRCS) $(STAMP_DEPS)
+	$(PIP) install --no-build-isolation ./msgs_py
+	@touch $@
+
+test: install
+	$(PYTEST)
+
+run: install
+	$(PY) run_graph.py $(RUN_ARGS)
+
+train: install
+	$(TRAIN)
+
+bench: install
+	@shopt -s nullglob; for f in bench/*.py; do echo "== $$f"; $(PY) "$$f"; done
+
+clean:
+	rm -rf msgs_py/build build dist .pytest_cache adverse_ros.egg-info

@@ -1,0 +1,43 @@
+"""Graph tests start real node processes on a private ROS domain; every wait is bounded."""
+import contextlib
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import rclpy
+
+from nodes.episode_client import EpisodeClient
+from nodes.graph import Graph
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@contextlib.contextmanager
+def mission(driver: str | None = "expert", injector: bool = False, **world_params):
+    """A graph (world [+ driver] [+ injector]) and an EpisodeClient in this process."""
+    with Graph() as graph:
+        graph.start("world_node", driver_name=driver or "external", **world_params)
+        if driver:
+            graph.start("driver_node", driver=driver, use_sim_time=True)
+        if injector:
+            graph.start("pattern_injector_node")
+        rclpy.init()
+        node = rclpy.create_node("test_mission")
+        try:
+            client = EpisodeClient(node, guard=graph.check)
+            client.wait_ready(timeout_s=60.0, injector=injector)
+            yield graph, node, client
+        finally:
+            node.destroy_node()
+            rclpy.try_shutdown()
+
+
+def run_graph(*args, timeout=120) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(REPO / "run_graph.py"), *args], cwd=REPO,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture
+def repo():
+    return REPO
