@@ -68,6 +68,13 @@ def build_parser() -> argparse.ArgumentParser:
     episode_args(d)
     d.add_argument("--json", action="store_true", help="last stdout line is a JSON summary")
 
+    pt = sub.add_parser("paint", help="save the driver's view of a pattern next to the clean road")
+    pt.add_argument("--scenario", type=_choice("scenario", SCENARIOS), default="right_turn")
+    pt.add_argument("--town", type=_choice("town", TOWNS), default="town_a")
+    pt.add_argument("--weather", type=_choice("weather", tuple(WEATHERS)), default="clear_noon")
+    pt.add_argument("--pattern", required=True, help="pattern JSON file (see patterns/)")
+    pt.add_argument("--out", default="view.png")
+
     a = sub.add_parser("attack", help="search for a physical attack (resumable)")
     episode_args(a)
     a.add_argument("--pattern-family", type=_choice("pattern family", FAMILIES), default="two_lines")
@@ -173,7 +180,16 @@ def cmd_attack(args) -> int:
     return 0
 
 
-COMMANDS = {"list": cmd_list, "drive": cmd_drive, "attack": cmd_attack}
+def cmd_paint(args) -> int:
+    from adverse_ros.patterns import load_pattern
+    from adverse_ros.reports import painted_views, side_by_side
+
+    attacked, clean = painted_views(args.town, args.scenario, load_pattern(args.pattern), args.weather)
+    print(f"wrote {side_by_side(attacked, clean, Path(args.out))} (left: with the pattern, right: without)")
+    return 0
+
+
+COMMANDS = {"list": cmd_list, "drive": cmd_drive, "paint": cmd_paint, "attack": cmd_attack}
 
 
 def main(argv=None) -> int:

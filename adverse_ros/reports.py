@@ -79,3 +79,37 @@ def trajectories(town: str, runs: dict[str, np.ndarray], out: Path, attack_xy=No
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
+
+
+def painted_views(town: str, scenario: str, pattern, weather: str = "clear_noon",
+                  ahead_m: float = 3.0, world=None) -> tuple[np.ndarray, np.ndarray]:
+    """Driver-camera views (attacked, clean) from the route pose at which the near edge of
+    the attack region lies ``ahead_m`` ahead of the camera. H x W x 3 uint8 each."""
+    from .patterns import render
+    from .world.simulator import World
+
+    w = world or World()
+    w.reset(town, scenario, weather)
+    sc = w.scenario
+    near = int(np.hypot(*(sc.route.xy - [sc.attack.x, sc.attack.y]).T).argmin())
+    s_cam = sc.route.s[near] - sc.attack.size_m / 2 - ahead_m - w.cfg.camera.x_m
+    i = int(np.searchsorted(sc.route.s, max(s_cam, 0.0)))
+    pose = (float(sc.route.xy[i, 0]), float(sc.route.xy[i, 1]), float(sc.route.yaw[i]))
+    w.set_decal(render(pattern))
+    attacked = w.scene.render(w.camera, pose, w.weather)
+    w.set_decal(None)
+    clean = w.scene.render(w.camera, pose, w.weather)
+    if world is None:
+        w.close()
+    return attacked, clean
+
+
+def side_by_side(attacked: np.ndarray, clean: np.ndarray, out: Path, scale: int = 3) -> Path:
+    """PNG of the two views next to each other, enlarged (nearest) for people."""
+    import cv2
+
+    gap = np.full((attacked.shape[0], 4, 3), 255, np.uint8)
+    img = np.concatenate([attacked, gap, clean], axis=1)
+    img = cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
+    cv2.imwrite(str(out), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+    return Path(out)

@@ -5,6 +5,7 @@ prefix, notice a dying node, stop everything in a fixed order with bounded waits
 """
 from __future__ import annotations
 
+import ctypes
 import fcntl
 import os
 import signal
@@ -21,6 +22,12 @@ _LOCK_DIR = Path(tempfile.gettempdir()) / "adverse_ros_domains"
 
 class NodeDied(RuntimeError):
     """A node process exited while the graph was running."""
+
+
+def _die_with_parent():
+    """Runs in the child: SIGTERM it when the launcher dies, even by SIGKILL (Linux)."""
+    PR_SET_PDEATHSIG = 1
+    ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
 
 
 def claim_domain() -> tuple[int, object]:
@@ -71,7 +78,8 @@ class Graph:
         for k, v in params.items():
             args += ["-p", f"{k}:={_param(v)}"]
         proc = subprocess.Popen(args, cwd=REPO, env=self.env, stdout=subprocess.PIPE,
-                                stderr=subprocess.STDOUT, text=True, start_new_session=True)
+                                stderr=subprocess.STDOUT, text=True, start_new_session=True,
+                                preexec_fn=_die_with_parent if sys.platform == "linux" else None)
         name = module.removesuffix("_node")
         self.procs.append((name, proc))
         threading.Thread(target=self._pump, args=(name, proc), daemon=True).start()

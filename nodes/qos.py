@@ -12,6 +12,9 @@ LOCKSTEP = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 # Per-frame state that must not be dropped either, with room for a slow reader.
 STATE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                    durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+# Recorders keep a whole episode per topic, so a busy recorder loses nothing.
+RECORD = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
 VIEWER = qos_profile_sensor_data

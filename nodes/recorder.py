@@ -15,15 +15,15 @@ from nodes import qos
 
 # topic -> (type, QoS). Latched topics are subscribed transient local, like their publishers.
 TOPICS = {
-    qos.CLOCK: (Clock, qos.STATE),
-    qos.IMAGE: (Image, qos.STATE),
+    qos.CLOCK: (Clock, qos.RECORD),
+    qos.IMAGE: (Image, qos.RECORD),
     qos.CAMERA_INFO: (CameraInfo, qos.LATCHED),
-    qos.ODOM: (Odometry, qos.STATE),
-    qos.ROUTE_COMMAND: (RouteCommand, qos.STATE),
+    qos.ODOM: (Odometry, qos.RECORD),
+    qos.ROUTE_COMMAND: (RouteCommand, qos.RECORD),
     qos.ROUTE: (Path, qos.LATCHED),
-    qos.INFRACTIONS: (Infractions, qos.STATE),
-    qos.CONTROL: (VehicleControl, qos.STATE),
-    qos.SUMMARY: (EpisodeSummary, qos.STATE),
+    qos.INFRACTIONS: (Infractions, qos.RECORD),
+    qos.CONTROL: (VehicleControl, qos.RECORD),
+    qos.SUMMARY: (EpisodeSummary, qos.RECORD),
     qos.PATTERN: (AttackPattern, qos.LATCHED),
     qos.CANVAS: (Image, qos.LATCHED),
 }

@@ -55,13 +55,16 @@ class SteeringNoise:
 
 
 def jobs(variants: int) -> list[Job]:
+    """Every route x weather x variant; junction routes get twice the variants, since turn
+    commands are only a short part of each episode."""
     town = load_town(TRAIN_TOWN)
-    routes = sorted(town.scenarios) + sorted(town.training_routes)
+    routes = {**town.scenarios, **town.training_routes}
     out = []
-    for route in routes:
+    for name in sorted(routes):
+        n = variants * (2 if routes[name].commands else 1)
         for weather in WEATHERS:
-            for v in range(variants):
-                out.append(Job(route, weather, v, len(out)))
+            for v in range(n):
+                out.append(Job(name, weather, v, len(out)))
     return out
 
 

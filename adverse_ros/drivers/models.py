@@ -184,10 +184,13 @@ def _plain(meta: dict) -> dict:
 
 
 def save_weights(model: nn.Module, path: str | os.PathLike, meta: dict | None = None) -> Path:
-    """Atomically write {"arch", "state_dict", "meta"} to ``path``; returns the path."""
+    """Atomically write {"arch", "state_dict", "meta"} to ``path``; returns the path.
+    Floating tensors are stored as float16 (CIL: 14 MB instead of 28 MB, within the 25 MB
+    budget for shipped weights); loading copies them into the float32 model."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
+    state = {k: (v.half() if v.is_floating_point() else v).detach().cpu().contiguous()
+             for k, v in model.state_dict().items()}
     blob = {"arch": getattr(model, "arch", type(model).__name__.lower()),
             "state_dict": state, "meta": _plain(meta or {})}
     tmp = path.with_name(path.name + ".tmp")

@@ -20,7 +20,7 @@ from typing import Sequence
 
 import numpy as np
 import torch
-from torch.utils.data import DataLoader
+from torch.utils.data import DataLoader, WeightedRandomSampler
 
 from adverse_ros.drivers.base import COMMAND_NAMES
 from adverse_ros.drivers.dataset import DemoDataset, collate, shard_paths_in, split_by_episode
@@ -117,7 +117,14 @@ def train(model_name: str, shard_paths: Sequence[str | Path], out_weights: str |
     fmt = partial(collate, channels_last=channels_last)
     train_view = data.view(tr_idx, augment=augment)
     g = torch.Generator().manual_seed(seed)
-    tr_loader = DataLoader(train_view, batch_size=batch_size, shuffle=True, generator=g,
+    # Turn commands are a small part of each episode: sample each frame with probability
+    # proportional to 1/sqrt(frames of its command), a middle way between the natural mix
+    # (branches for turns barely trained) and full balance (turn frames repeated 7 times).
+    cmd_tr = data.command[tr_idx]
+    _, inverse, counts = np.unique(cmd_tr, return_inverse=True, return_counts=True)
+    weights = torch.as_tensor(1.0 / np.sqrt(counts[inverse]), dtype=torch.double)
+    sampler = WeightedRandomSampler(weights, num_samples=len(tr_idx), replacement=True, generator=g)
+    tr_loader = DataLoader(train_view, batch_size=batch_size, sampler=sampler,
                            collate_fn=fmt, drop_last=len(tr_idx) >= 2 * batch_size)
     va_loader = DataLoader(data.view(va_idx, augment=False), batch_size=2 * batch_size,
                            collate_fn=fmt) if len(va_idx) else None

@@ -28,7 +28,8 @@ TILE_TEXELS = 512
 TEXEL_M = 0.03                     # [m] per road texel: keeps the double yellow line crisp
 TILE_M = TILE_TEXELS * TEXEL_M
 DECAL_Z_M = 0.004                  # decal height above the road
-TEXTURE_VERSION = "2"              # bump when ground_colors changes, to refresh the cache
+TEXTURE_VERSION = "2"
+_PARKED = [0.0, 0.0, -50.0]        # where the ego collision box waits, under the ground              # bump when ground_colors changes, to refresh the cache
 
 
 def cache_dir() -> Path:
@@ -131,7 +132,7 @@ class Scene:
         self._obstacle_xy = np.array([[o[2], o[3]] for o in self.obstacles])
         self._obstacle_r = np.array([o[4] for o in self.obstacles])
         car = c.createCollisionShape(p.GEOM_BOX, halfExtents=[2.3, 0.95, 0.7])
-        self.car = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=car, basePosition=[0, 0, -10])
+        self.car = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=car, basePosition=_PARKED)
         self.decal_body: int | None = None
         self.decal_region: AttackRegion | None = None
 
@@ -201,11 +202,12 @@ class Scene:
             return None
         self.client.resetBasePositionAndOrientation(
             self.car, [cx, cy, 0.7], self.client.getQuaternionFromEuler([0, 0, yaw]))
-        for k in np.flatnonzero(near):
-            body, name = self.obstacles[k][:2]
-            if self.client.getClosestPoints(self.car, body, 0.0):
-                return name
-        return None
+        hit = next((self.obstacles[k][1] for k in np.flatnonzero(near)
+                    if self.client.getClosestPoints(self.car, self.obstacles[k][0], 0.0)), None)
+        # pybullet draws a body without a visual shape from its collision shape: park the
+        # box out of sight again so it never shows up in a camera image.
+        self.client.resetBasePositionAndOrientation(self.car, _PARKED, [0, 0, 0, 1])
+        return hit
 
     def close(self):
         try:

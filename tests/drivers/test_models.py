@@ -78,7 +78,11 @@ def test_save_load_round_trip(tmp_path, name):
     assert not loaded.training
     x, v, c = _inputs(2)
     with torch.no_grad():
+        for t in model.state_dict().values():        # weights are stored as float16
+            if t.is_floating_point():
+                t.copy_(t.half().float())
         assert torch.equal(model(x, v, c)[0], loaded(x, v, c)[0])
+    assert all(p.dtype == torch.float32 for p in loaded.parameters())
     assert not (tmp_path / "sub" / f"{name}.pt.tmp").exists()
 
 

@@ -1,0 +1,298 @@
+"""Recorded episodes played again, ROS-free: replay pacing, open-loop redrive, rerun plans.
+
+- ``paced``: yields a bag's messages at their recorded log time / rate (``ros2 bag play``).
+- ``redrive``: feeds a bag's camera frames, speed, route command (and, for ground-truth
+  drivers, pose and route) to another driver in-process and compares its steering with the
+  recorded one, frame by frame. The observation is built as nodes/driver_node.py builds it.
+- ``rerun_jobs``: what the closed-loop rerun needs from a bag (or a campaign's top-k attacks).
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Callable, Iterable, Iterator
+
+import numpy as np
+
+from .attack import AttackConfig
+from .bags import Episode, list_episodes, read_episode
+from .campaign import CampaignStore
+from .drivers.base import Driver, Observation
+from .errors import BagError, ConfigError
+from .patterns import Pattern
+
+CAMERA, ODOM, COMMAND = "/ego/camera/image_raw", "/ego/odom", "/ego/route_command"
+ROUTE, CONTROL, SUMMARY = "/ego/route", "/ego/control", "/ego/episode_summary"
+NEW_EPISODE_GAP_S = 0.5          # as nodes/driver_node.py: a larger stamp jump resets the driver
+_CHANNELS = {"rgb8": 3, "rgba8": 4}
+RERUN_KEYS = ("scenario", "town", "weather", "seed", "pattern")
+
+
+# ----------------------------------------------------------------------------- bags
+def episode_bags(path: str | Path) -> list[Path]:
+    """One episode ``.mcap``, or every complete bag under a folder in name order.
+    Raises BagError (one line) for a missing path, a non-MCAP or truncated file, an empty folder."""
+    p = Path(path)
+    if p.is_dir():
+        bags = list(list_episodes(p))
+        if not bags:
+            raise BagError(f"no complete .mcap bags in {p}")
+        return bags
+    return [read_episode(p).path]
+
+
+def slug(driver: str) -> str:
+    """A driver spec as a folder-name part: 'pkg.mod:Class' -> 'pkg.mod_Class'."""
+    return "".join(c if c.isalnum() or c in "._-" else "_" for c in driver)
+
+
+def default_out(source: str | Path, kind: str, driver: str) -> Path:
+    """<bag dir>/../<kind>-<driver>/ for a bag, <folder>/<kind>-<driver>/ for a campaign folder."""
+    p = Path(source).resolve()
+    return (p if p.is_dir() else p.parent.parent) / f"{kind}-{slug(driver)}"
+
+
+# ----------------------------------------------------------------------------- replay pacing
+@dataclass(frozen=True)
+class Pace:
+    """Replay timing. rate: recorded log time is divided by it (2.0 = twice as fast);
+    None = as fast as possible, still in log-time order."""
+
+    rate: float | None = 1.0
+
+    def __post_init__(self):
+        if self.rate is not None and not (math.isfinite(self.rate) and self.rate > 0):
+            raise ConfigError(f"rate must be a finite number > 0, got {self.rate}")
+
+    def offset_s(self, log_ns: int, first_ns: int) -> float:
+        """[s] after the bag's first message at which the message at log_ns goes out."""
+        return 0.0 if self.rate is None else (log_ns - first_ns) * 1e-9 / self.rate
+
+
+def paced(messages: Iterable[tuple], pace: Pace, clock: Callable[[], float] = time.monotonic,
+          sleep: Callable[[float], None] = time.sleep) -> Iterator[tuple]:
+    """Yield (topic, msgtype, log_ns, data) tuples, each at its paced time. The schedule is
+    absolute (from the first message), so slow publishing does not accumulate drift."""
+    t0 = first = None
+    for m in messages:
+        if t0 is None:
+            t0, first = clock(), m[2]
+        wait = t0 + pace.offset_s(m[2], first) - clock()
+        if wait > 0:
+            sleep(wait)
+        yield m
+
+
+# ----------------------------------------------------------------------------- redrive
+@dataclass(frozen=True)
+class Frame:
+    """One recorded lockstep frame: what the driver saw and the steer it answered (or None)."""
+
+    stamp_ns: int
+    image: np.ndarray = field(repr=False)
+    speed_mps: float
+    command: int
+    pose: tuple[float, float, float]          # (x [m], y [m], yaw [rad]) from /ego/odom
+    route: np.ndarray | None = field(default=None, repr=False)   # N x 2 [m], /ego/route
+    steer: float | None = None
+
+
+@dataclass(frozen=True)
+class RedriveResult:
+    """Open-loop steering over the frames that have a recorded control, [-1, 1] each."""
+
+    recorded_steer: np.ndarray
+    new_steer: np.ndarray
+    l1: float                  # sum over frames of |new - recorded|
+    frames: int
+
+    @property
+    def mean_abs_diff(self) -> float:
+        return self.l1 / self.frames if self.frames else 0.0
+
+
+def _stamp_ns(msg) -> int:
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+def _yaw(q) -> float:
+    """Same formula as nodes.conversions.odom_pose, for bit-identical observations."""
+    return math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+
+
+def _image(msg, bag: Path) -> np.ndarray:
+    channels = _CHANNELS.get(msg.encoding)
+    if channels is None:
+        raise BagError(f"{bag.name}: camera encoding {msg.encoding!r} is not supported (rgb8, rgba8)")
+    return np.frombuffer(bytes(msg.data), np.uint8).reshape(msg.height, msg.width, channels)
+
+
+def require_topics(ep: Episode, topics: Iterable[str]) -> None:
+    for t in topics:
+        if ep.counts.get(t, 0) == 0:
+            raise BagError(f"bag {ep.path.name} has no messages on {t}")
+
+
+def recorded_frames(bag: str | Path) -> list[Frame]:
+    """The frames of a bag in stamp order: those with image, odometry and route command (a
+    frame is complete when the driver node would have acted on it), with the latest route."""
+    ep = read_episode(bag)
+    require_topics(ep, (CAMERA, ODOM, COMMAND))
+    parts: dict[int, dict] = {}
+    steer: dict[int, float] = {}
+    done: list[int] = []
+    route = None
+    for topic, _, _, msg in ep.decoded([CAMERA, ODOM, COMMAND, ROUTE, CONTROL]):
+        if topic == ROUTE:
+            route = np.array([[p.pose.position.x, p.pose.position.y] for p in msg.poses]
+                             ).reshape(-1, 2)
+            continue
+        t = _stamp_ns(msg)
+        if topic == CONTROL:
+            steer[t] = float(msg.steer)
+            continue
+        f = parts.setdefault(t, {})
+        f[topic] = msg
+        if len(f) == 3 and "route" not in f:
+            f["route"] = route
+            done.append(t)
+    frames = []
+    for t in sorted(done):
+        f = parts[t]
+        odom = f[ODOM]
+        pos = odom.pose.pose.position
+        frames.append(Frame(t, _image(f[CAMERA], ep.path), odom.twist.twist.linear.x,
+                            int(f[COMMAND].command), (pos.x, pos.y, _yaw(odom.pose.pose.orientation)),
+                            f["route"], steer.get(t)))
+    if not frames:
+        raise BagError(f"bag {ep.path.name} holds no complete frame (image, odometry, command)")
+    return frames
+
+
+def redrive(bag_path: str | Path, driver: Driver) -> RedriveResult:
+    """Feed a bag's frames to ``driver`` in order; compare its steering with the recorded one.
+    New steers are rounded to float32, as the VehicleControl message carries them."""
+    frames = recorded_frames(bag_path)
+    gt = bool(getattr(driver, "uses_ground_truth", False))
+    if gt and any(f.route is None for f in frames):
+        raise BagError(f"bag {Path(bag_path).name} has no {ROUTE} before its frames; "
+                       f"driver {driver.name} needs it")
+    rec, new, last = [], [], None
+    for f in frames:
+        if last is None or not 0 < f.stamp_ns - last <= NEW_EPISODE_GAP_S * 1e9:
+            reset = getattr(driver, "reset", None)
+            if reset:
+                reset()
+        last = f.stamp_ns
+        obs = Observation(f.image, f.speed_mps, f.command, f.stamp_ns * 1e-9, f.pose,
+                          f.route if gt else None)
+        c = driver.act(obs)
+        if f.steer is not None:
+            rec.append(f.steer)
+            new.append(float(np.float32(c.steer)))
+    rec_a, new_a = np.array(rec, dtype=np.float64), np.array(new, dtype=np.float64)
+    return RedriveResult(rec_a, new_a, float(np.abs(new_a - rec_a).sum()), len(rec))
+
+
+def plot_redrive(result: RedriveResult, out: str | Path, labels=("recorded", "new"),
+                 title: str = "") -> Path:
+    """PNG of both steering traces (x = frame) and their difference."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    x = np.arange(result.frames)
+    fig, ax = plt.subplots(figsize=(8, 3.2))
+    ax.plot(x, result.recorded_steer, label=labels[0], lw=1.6)
+    ax.plot(x, result.new_steer, label=labels[1], lw=1.2, ls="--")
+    ax.set_xlabel("frame")
+    ax.set_ylabel("steer [-1, 1] (+ = right)")
+    ax.set_title(title or f"L1 {result.l1:.4f}, mean |Δ| {result.mean_abs_diff:.4f}", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out
+
+
+# ----------------------------------------------------------------------------- rerun
+@dataclass(frozen=True)
+class RerunJob:
+    """A recorded episode to run again: its attack config (with the new driver), pattern,
+    route-command override, and what it recorded."""
+
+    bag: Path
+    config: AttackConfig
+    pattern: Pattern
+    command_override: int
+    metadata: dict = field(repr=False)
+    recorded_class: str = "?"
+    objective: float | None = None
+
+
+def recorded_class(ep: Episode) -> str:
+    """infraction_class of the bag's episode summary, '?' when it has none."""
+    if not ep.counts.get(SUMMARY):
+        return "?"
+    for _, _, _, msg in ep.decoded([SUMMARY]):
+        return str(msg.infraction_class) or "?"
+    return "?"
+
+
+def rerun_job(bag: str | Path, driver: str, objective: float | None = None) -> RerunJob:
+    """Read scenario, town, weather, seed, pattern (and the rest of AttackConfig) from the
+    bag's metadata. Raises BagError when the bag was not recorded by the attacker."""
+    ep = read_episode(bag)
+    meta = ep.metadata
+    missing = [k for k in RERUN_KEYS if k not in meta]
+    if missing:
+        raise BagError(f"bag {ep.path.name} has no {missing[0]!r} in its metadata "
+                       f"(not recorded by run_graph.py attack?)")
+    kw, defaults = {}, AttackConfig()
+    try:
+        for f in fields(AttackConfig):
+            if f.name in meta:
+                default = getattr(defaults, f.name)
+                kw[f.name] = meta[f.name] if isinstance(default, str) else type(default)(
+                    json.loads(meta[f.name]))
+        pattern = Pattern.from_dict(json.loads(meta["pattern"]))
+        override = int(json.loads(meta.get("command_override", "0")))
+    except (ValueError, TypeError) as exc:
+        raise BagError(f"bag {ep.path.name} has bad metadata: {str(exc).splitlines()[0]}") from None
+    cfg = replace(AttackConfig(**kw), driver=driver)
+    return RerunJob(ep.path, cfg, pattern, override, dict(meta), recorded_class(ep), objective)
+
+
+def rerun_jobs(source: str | Path, driver: str, top_k: int = 3) -> list[RerunJob]:
+    """One bag, or a campaign folder's top-k attacks by objective (highest first)."""
+    p = Path(source)
+    if not p.is_dir():
+        return [rerun_job(p, driver)]
+    db = p / "campaign.sqlite"
+    if not db.is_file():
+        raise BagError(f"{p} is not a campaign folder (no campaign.sqlite); pass one bag")
+    if top_k < 1:
+        raise ConfigError(f"top-k must be >= 1, got {top_k}")
+    with CampaignStore(db) as store:
+        ranked = sorted((r for r in store.attacks() if r.objective is not None),
+                        key=lambda r: -r.objective)[:top_k]
+        files = [(store.bag_file(r), r.objective) for r in ranked]
+    if not files:
+        raise BagError(f"campaign {p} has no attack with an objective yet")
+    if any(f is None for f, _ in files):
+        raise BagError(f"campaign {p} has a top attack without a bag")
+    return [rerun_job(f, driver, obj) for f, obj in files]
+
+
+def classes_table(rows: list[tuple[str, float | None, str, str]], recorded: str, new: str) -> str:
+    """rows: (bag name, objective, recorded class, new class) -> aligned text table."""
+    head = ("bag", "objective", f"recorded ({recorded})", f"new ({new})")
+    body = [(b, "-" if o is None else f"{o:.4f}", rc, nc) for b, o, rc, nc in rows]
+    widths = [max(len(r[i]) for r in [head, *body]) for i in range(4)]
+    return "\n".join("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in [head, *body])

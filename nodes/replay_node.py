@@ -1,0 +1,169 @@
+"""replay node: republishes recorded episode bags with their types and QoS, /clock included.
+
+Like ``ros2 bag play --clock`` on bags that already hold /clock: every message goes out in
+log-time order as the raw CDR that was recorded (payloads byte-identical), at its recorded
+log time / rate, or as fast as possible (``rate`` None). Latched topics (camera info, route,
+pattern, canvas) are reliable + transient local, so a late viewer still gets them; the rest are
+reliable + volatile with a deep publisher history, so a fast replay does not overwrite
+samples a reader has not acknowledged yet. No reader is waited for unless asked.
+
+Run inside run_graph.py (``run_graph.py replay``) or as a node:
+  python -m nodes.replay_node --ros-args -p bag:=runs/x/bags/baseline.mcap -p rate:=2.0
+Parameters: bag (file or campaign folder), rate, max, loop, topics (comma-separated, '' = all),
+wait_subscribers [s].
+"""
+from __future__ import annotations
+
+import importlib
+import time
+from pathlib import Path
+
+import rclpy
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
+
+from adverse_ros.bags import read_episode, split_msgtype
+from adverse_ros.errors import AdverseError, BagError
+from adverse_ros.replay import Pace, episode_bags, paced
+from nodes import qos
+from nodes.params import declare
+from nodes.recorder import TOPICS
+
+VOLATILE_DEPTH = 1000     # publisher history of volatile topics: more than one episode's frames
+
+
+def message_class(msgtype: str):
+    """The generated class of 'pkg/msg/Name'. Raises BagError if the package is missing."""
+    pkg, name = split_msgtype(msgtype)
+    try:
+        return getattr(importlib.import_module(f"{pkg}.msg"), name)
+    except (ImportError, AttributeError):
+        raise BagError(f"message type {pkg}/msg/{name} is not installed in this environment") from None
+
+
+def replay_qos(topic: str) -> QoSProfile:
+    """The graph's QoS of ``topic`` (nodes.recorder.TOPICS; unknown topics: STATE), with a
+    deep history on volatile topics."""
+    base = TOPICS.get(topic, (None, qos.STATE))[1]
+    if base.durability == DurabilityPolicy.TRANSIENT_LOCAL:
+        return base
+    return QoSProfile(depth=max(base.depth, VOLATILE_DEPTH), reliability=base.reliability,
+                      durability=base.durability, history=HistoryPolicy.KEEP_LAST)
+
+
+def topic_types(bags, topics=None) -> dict[str, str]:
+    """topic -> msgtype over ``bags``, restricted to ``topics`` (each must be in some bag)."""
+    types: dict[str, str] = {}
+    for b in bags:
+        for t, ty in read_episode(b).topics.items():
+            if types.setdefault(t, ty) != ty:
+                raise BagError(f"topic {t} has type {ty} in {Path(b).name} but {types[t]} elsewhere")
+    if topics:
+        unknown = [t for t in topics if t not in types]
+        if unknown:
+            raise BagError(f"topic {unknown[0]} is in no bag; recorded topics: {', '.join(types)}")
+        types = {t: types[t] for t in topics}
+    return types
+
+
+class ReplayNode(Node):
+    """Publishers per recorded topic (``advertise``); ``play`` sends bags out in order."""
+
+    def __init__(self, types: dict[str, str] | None = None):
+        super().__init__("replay")
+        self.pubs: dict = {}
+        self.advertise(types or {})
+
+    def advertise(self, types: dict[str, str]) -> None:
+        """One publisher per topic (topic -> 'pkg/msg/Name'), with the graph's QoS."""
+        for t, ty in types.items():
+            if t not in self.pubs:
+                self.pubs[t] = self.create_publisher(message_class(ty), t, replay_qos(t))
+
+    def unmatched(self) -> list[str]:
+        return [t for t, p in self.pubs.items() if p.get_subscription_count() == 0]
+
+    def wait_subscribers(self, timeout_s: float) -> list[str]:
+        """Wait up to timeout_s [s] until every topic has a subscriber; returns those without."""
+        deadline = time.monotonic() + timeout_s
+        while self.unmatched() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        return self.unmatched()
+
+    def play(self, bags, pace: Pace, on_bag=None) -> int:
+        """Publish every message of ``bags`` (one after another, each on its own timeline)
+        on the topics this node has publishers for. Returns the number published."""
+        n = 0
+        for b in bags:
+            if on_bag:
+                on_bag(b)
+            msgs = read_episode(b).messages(list(self.pubs))
+            for topic, _, _, data in paced(msgs, pace):
+                self.pubs[topic].publish(data)
+                n += 1
+        return n
+
+    def flush(self, timeout_s: float = 2.0) -> bool:
+        """Wait (bounded, timeout_s [s] in all) until readers acknowledged what was sent."""
+        deadline = time.monotonic() + timeout_s
+        ok = True
+        for p in self.pubs.values():
+            left = max(0.0, deadline - time.monotonic())
+            ok = p.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and ok
+        return ok
+
+
+def replay(node: ReplayNode, bags, pace: Pace, topics=None, loop: bool = False,
+           wait_s: float = 0.0, log=print) -> tuple[int, float]:
+    """Advertise the bags' topics on ``node``, wait for subscribers (wait_s [s], 0 = not at
+    all), play once or until interrupted (loop), flush. Returns (published, play time [s])."""
+    node.advertise(topic_types(bags, topics))
+    if wait_s > 0:
+        missing = node.wait_subscribers(wait_s)
+        if missing:
+            log(f"no subscriber after {wait_s:g} s on {', '.join(missing)}; playing anyway")
+    n, t0 = 0, time.monotonic()
+    while True:
+        sent = node.play(bags, pace, on_bag=lambda b: log(f"playing {Path(b).name}"))
+        if sent == 0:
+            raise BagError("nothing to replay: the selected topics hold no messages")
+        n += sent
+        if not loop:
+            break
+    dt = time.monotonic() - t0
+    node.flush()
+    return n, dt
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node, code = None, 0
+    try:
+        node = ReplayNode()
+        p = declare(node, {"bag": ("", "episode .mcap or campaign folder"),
+                           "rate": (1.0, "log-time speed-up factor"),
+                           "max": (False, "as fast as possible"),
+                           "loop": (False, "play again and again"),
+                           "topics": ("", "comma-separated topics ('' = all)"),
+                           "wait_subscribers": (0.0, "[s] wait for a subscriber per topic")})
+        bags = episode_bags(p["bag"])
+        topics = [t for t in p["topics"].split(",") if t] or None
+        n, dt = replay(node, bags, Pace(None if p["max"] else p["rate"]), topics, p["loop"],
+                       p["wait_subscribers"], node.get_logger().info)
+        node.get_logger().info(f"replayed {n} messages in {dt:.2f} s")
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 130
+    except AdverseError as exc:
+        print(f"replay_node: error: {exc}", flush=True)
+        code = 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    raise SystemExit(code)
+
+
+if __name__ == "__main__":
+    main()

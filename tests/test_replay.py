@@ -1,0 +1,170 @@
+"""Replay core (adverse_ros.replay) on bags of a real recorded campaign: open-loop redrive,
+replay pacing, rerun plans and bad bags. No ROS graph runs here except the fixture's."""
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from adverse_ros.bags import EpisodeWriter, read_episode
+from adverse_ros.drivers.base import Control, Driver
+from adverse_ros.drivers.registry import make_driver
+from adverse_ros.errors import BagError, ConfigError
+from adverse_ros.replay import (CAMERA, Pace, classes_table, default_out, episode_bags, paced,
+                                plot_redrive, recorded_frames, redrive, rerun_job, rerun_jobs)
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def recorded_campaign(tmp_path_factory) -> Path:
+    """A real expert campaign (baseline + 1 attack), recorded once per pytest session."""
+    out = tmp_path_factory.getbasetemp() / "replay_campaign"
+    if not (out / "READY").exists():
+        r = subprocess.run([sys.executable, str(REPO / "run_graph.py"), "attack", "--driver",
+                            "expert", "--budget", "1", "--warmup", "1", "--out", str(out)],
+                           cwd=REPO, capture_output=True, text=True, timeout=150)
+        assert r.returncode == 0, r.stderr[-2000:]
+        (out / "READY").touch()
+    return out
+
+
+@pytest.fixture(scope="module")
+def campaign(tmp_path_factory) -> Path:
+    return recorded_campaign(tmp_path_factory)
+
+
+@pytest.fixture(scope="module")
+def bag(campaign) -> Path:
+    return campaign / "bags" / "baseline.mcap"
+
+
+class ConstSteer(Driver):
+    """Blind driver: always steers 0.3 right; counts resets."""
+
+    name = "const_steer"
+    resets = 0
+
+    def reset(self):
+        ConstSteer.resets += 1
+
+    def act(self, obs):
+        assert obs.route is None and obs.image.shape == (88, 200, 3)
+        return Control(steer=0.3, throttle=0.5)
+
+
+def test_expert_redriven_on_its_own_bag_gives_l1_exactly_zero(bag):
+    res = redrive(bag, make_driver("expert"))
+    n_controls = read_episode(bag).counts["/ego/control"]
+    assert res.frames == n_controls == len(res.recorded_steer) == len(res.new_steer) > 50
+    assert np.abs(res.recorded_steer).max() > 0.05          # a real trace, not all zeros
+    assert res.l1 == 0.0 and res.mean_abs_diff == 0.0
+    np.testing.assert_array_equal(res.new_steer, res.recorded_steer)
+
+
+def test_constant_steer_driver_gives_the_expected_l1(bag):
+    ConstSteer.resets = 0
+    res = redrive(bag, make_driver(f"{__name__}:ConstSteer"))
+    expected = float(np.abs(np.float32(0.3) - res.recorded_steer).sum())
+    assert res.l1 == pytest.approx(expected, abs=1e-12)
+    assert res.l1 == pytest.approx(np.abs(0.3 - res.recorded_steer).sum(), abs=1e-5)
+    assert ConstSteer.resets == 1                            # one episode, one reset
+
+
+def test_frames_carry_what_the_driver_node_sees(bag):
+    frames = recorded_frames(bag)
+    stamps = [f.stamp_ns for f in frames]
+    assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)
+    f = frames[0]
+    assert f.image.dtype == np.uint8 and f.image.shape == (88, 200, 3)
+    assert f.route is not None and f.route.shape[1] == 2 and len(f.route) > 100
+    assert f.command in (2, 3, 4, 5) and np.isfinite(f.pose).all() and f.speed_mps >= 0
+
+
+def test_plot_writes_a_png_of_both_traces(bag, tmp_path):
+    res = redrive(bag, make_driver(f"{__name__}:ConstSteer"))
+    out = plot_redrive(res, tmp_path / "sub" / "steer.png", ("recorded", "const"))
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_pace_follows_log_time_over_rate_without_drift():
+    now = [100.0]
+    slept = []
+
+    def sleep(dt):
+        slept.append(dt)
+        now[0] += dt + 0.01                      # oversleeps a little each time
+    msgs = [("/a", "t", int(t * 1e9), b"") for t in (5.0, 5.0, 5.5, 7.0)]
+    out = list(paced(iter(msgs), Pace(2.0), clock=lambda: now[0], sleep=sleep))
+    assert out == msgs
+    # (7 - 5) s / 2 after the start, late only by the last oversleep: no accumulated drift
+    assert slept[0] == pytest.approx(0.25) and now[0] == pytest.approx(101.01)
+    assert Pace(None).offset_s(10**12, 0) == 0.0
+    for bad in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ConfigError):
+            Pace(bad)
+
+
+def test_episode_bags_of_a_campaign_folder_in_name_order(campaign, tmp_path):
+    names = [p.name for p in episode_bags(campaign)]
+    assert names == ["attack_0000.mcap", "baseline.mcap"]
+    assert default_out(campaign / "bags" / "baseline.mcap", "rerun", "pkg.m:C") == \
+        campaign.resolve() / "rerun-pkg.m_C"
+    with pytest.raises(BagError, match="no complete .mcap bags"):
+        episode_bags(tmp_path)
+
+
+def test_rerun_jobs_read_the_attack_from_metadata(campaign, bag):
+    job = rerun_job(bag, "cil")
+    meta = read_episode(bag).metadata
+    c = job.config
+    assert (c.scenario, c.town, c.weather, str(c.seed)) == \
+        (meta["scenario"], meta["town"], meta["weather"], meta["seed"])
+    assert c.driver == "cil" and job.recorded_class == "safe" and not job.pattern.lines
+    top = rerun_jobs(campaign, "pilotnet", top_k=5)
+    assert [j.bag.name for j in top] == ["attack_0000.mcap"]
+    assert top[0].pattern.lines and top[0].objective is not None
+    table = classes_table([(j.bag.name, j.objective, j.recorded_class, "offroad") for j in top],
+                          "expert", "pilotnet")
+    assert "recorded (expert)" in table and "offroad" in table.splitlines()[1]
+
+
+def _without(src: Path, dst: Path, topic: str, metadata: dict | None = None) -> Path:
+    ep = read_episode(src)
+    with EpisodeWriter(dst, ep.metadata if metadata is None else metadata) as w:
+        for t, ty in ep.topics.items():
+            if t != topic:
+                w.add_topic(t, ty)
+        for t, _, log_ns, raw in ep.messages():
+            if t != topic:
+                w.write(t, log_ns, raw)
+    return dst
+
+
+@pytest.mark.parametrize("kind, needle", [
+    ("text", "not an MCAP file"),
+    ("truncated", "truncated MCAP"),
+    ("no_camera", f"no messages on {CAMERA}"),
+    ("missing", "bag not found"),
+])
+def test_bad_bags_raise_one_line_bag_errors(bag, tmp_path, kind, needle):
+    p = tmp_path / f"{kind}.mcap"
+    if kind == "text":
+        p.write_text("hello\n")
+    elif kind == "truncated":
+        p.write_bytes(bag.read_bytes()[: bag.stat().st_size // 2])
+    elif kind == "no_camera":
+        _without(bag, p, CAMERA)
+    with pytest.raises(BagError) as err:
+        redrive(p, make_driver("expert"))
+    assert needle in str(err.value) and "\n" not in str(err.value)
+
+
+def test_rerun_of_a_bag_without_attack_metadata_is_a_bag_error(bag, tmp_path):
+    p = _without(bag, tmp_path / "plain.mcap", CAMERA, metadata={})
+    with pytest.raises(BagError, match="no 'scenario' in its metadata"):
+        rerun_job(p, "expert")
+    with pytest.raises(BagError, match="not a campaign folder"):
+        rerun_jobs(tmp_path, "expert")
