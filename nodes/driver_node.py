@@ -33,7 +33,7 @@ class DriverNode(Node):
         self.route = None
         self.last_stamp_ns = None
         self.pending: dict[int, dict] = {}        # stamp [ns] -> parts of that frame
-        self.pub = self.create_publisher(VehicleControl, qos.CONTROL, qos.LOCKSTEP)
+        self.pub = self.create_publisher(VehicleControl, qos.CONTROL, qos.STATE)
         self.create_subscription(Image, qos.IMAGE, lambda m: self._part(m, "image"), qos.LOCKSTEP)
         self.create_subscription(Odometry, qos.ODOM, lambda m: self._part(m, "odom"), qos.STATE)
         self.create_subscription(RouteCommand, qos.ROUTE_COMMAND, lambda m: self._part(m, "command"),

@@ -9,7 +9,9 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityP
 
 LOCKSTEP = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
-# Per-frame state that must not be dropped either, with room for a slow reader.
+# Per-frame state that must not be dropped either, with room for a slow reader. Lockstep
+# publishers use it too: a reliable writer with depth 1 would overwrite a sample that a
+# lagging reader (a recorder) has not acknowledged yet, and that reader would lose it.
 STATE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                    durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 # Recorders keep a whole episode per topic, so a busy recorder loses nothing.

@@ -161,22 +161,6 @@ def _start_graph(graph, town: str, driver: str, timeout_s: float) -> None:
     graph.start("pattern_injector_node")
 
 
-def _wait_driver_inputs(node, guard, timeout_s: float = 60.0) -> None:
-    """Bounded wait until the driver node subscribes to every input of the contract: the
-    world starts frame 0 once the image is matched, and a ground-truth driver that gets
-    frame 0 before its route subscription exists has no route."""
-    from nodes import qos
-
-    deadline = time.monotonic() + timeout_s
-    topics = (qos.ROUTE, qos.IMAGE, qos.ODOM, qos.ROUTE_COMMAND)
-    while time.monotonic() < deadline:
-        guard()
-        if all(any(i.node_name == "driver" for i in node.get_subscriptions_info_by_topic(t))
-               for t in topics):
-            return
-        time.sleep(0.05)
-
-
 def cmd_rerun(args) -> int:
     import rclpy
     from adverse_ros.replay import classes_table, default_out, rerun_jobs
@@ -202,8 +186,6 @@ def cmd_rerun(args) -> int:
         node = rclpy.create_node("rerun")
         try:
             runner = RosEpisodeRunner(node, jobs[0].config, guard=graph.check)
-            if args.driver != EXTERNAL:
-                _wait_driver_inputs(node, graph.check)
             for job, target in zip(jobs, targets):
                 target.unlink(missing_ok=True)          # a previous rerun of this bag
                 runner.cfg = job.config

@@ -52,7 +52,7 @@ class WorldNode(Node):
             "odom": self.create_publisher(Odometry, qos.ODOM, qos.STATE),
             "command": self.create_publisher(RouteCommand, qos.ROUTE_COMMAND, qos.STATE),
             "infractions": self.create_publisher(Infractions, qos.INFRACTIONS, qos.STATE),
-            "image": self.create_publisher(Image, qos.IMAGE, qos.LOCKSTEP),
+            "image": self.create_publisher(Image, qos.IMAGE, qos.STATE),
             "info": self.create_publisher(CameraInfo, qos.CAMERA_INFO, qos.LATCHED),
             "route": self.create_publisher(Path, qos.ROUTE, qos.LATCHED),
             "summary": self.create_publisher(EpisodeSummary, qos.SUMMARY, qos.STATE),

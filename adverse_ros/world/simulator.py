@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import math
 import time
+from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -80,11 +81,11 @@ class World:
         self._canvas: np.ndarray | None = None   # CANVAS_PX^2 x 4 uint8, None = empty
         self._decal_dirty = True
         self.frames: list[Frame] = []
+        self.timings = Counter()            # [s] per stage, summed since construction
 
     # -- setup ------------------------------------------------------------------------------
     def _ensure_town(self, town: str):
-        if self.town is None or self.town.name != town or (
-                self.scene is not None and self.scene.texture_loads > self.cfg.max_texture_loads):
+        if self.town is None or self.town.name != town:
             new = load_town(town)                 # raises on a bad name before closing
             if self.scene is not None:
                 self.scene.close()
@@ -109,6 +110,10 @@ class World:
     def _apply_decal(self):
         if not self._decal_dirty:
             return
+        if self.scene.texture_loads > self.cfg.max_texture_loads:
+            # pybullet never frees textures: a fresh client bounds the memory of long campaigns.
+            self.scene.close()
+            self.scene = Scene(self.town)
         region = self.scenario.attack
         base = self.scene.decal_base(region)
         rgb = base if self._canvas is None else canvas_alpha_composite(base, self._canvas)
@@ -151,8 +156,10 @@ class World:
             raise ConfigError("step() called without a running episode; call reset() first")
         substeps = int(round(self.cfg.physics_hz / self.cfg.control_hz))
         prev = self.state
+        t0 = time.perf_counter()
         self.state = step(prev, control, 1.0 / self.cfg.control_hz, self.cfg.vehicle, substeps)
         hit = self.scene.collision(self.state.pose, self.cfg.vehicle.center_offset_m)
+        self.timings["physics"] += time.perf_counter() - t0
         impact = 0.0
         if hit:
             impact = max(prev.speed_mps, self.state.speed_mps)
@@ -173,12 +180,17 @@ class World:
             termination = "off_route"
         elif index >= self.max_frames - 1:
             termination = "frame_limit"
+        t0 = time.perf_counter()
         image = apply_effects(self.scene.render(self.camera, st.pose, self.weather),
                               self.weather, self._rng)
+        t1 = time.perf_counter()
+        infractions = measure(self.town.network, st, self.cfg.vehicle, hit, impact_mps)
+        in_view = self.camera.in_view(st.pose, sc.attack.grid(5))
+        self.timings["render"] += t1 - t0
+        self.timings["metrics"] += time.perf_counter() - t1
         frame = Frame(index, index / self.cfg.control_hz, image, st,
                       sc.command_at(s, self.override), max(sc.route.length - s, 0.0),
-                      measure(self.town.network, st, self.cfg.vehicle, hit, impact_mps),
-                      self.camera.in_view(st.pose, sc.attack.grid(5)), bool(termination), termination)
+                      infractions, in_view, bool(termination), termination)
         self.frames.append(frame)
         self.termination = termination
         return frame
