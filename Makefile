@@ -21,7 +21,7 @@ PIP         := $(PY) -m pip --no-input --disable-pip-version-check
 export PIP_NO_INPUT := 1
 
 PYTEST    ?= $(PY) -m pytest -q tests
-RUN_ARGS  ?= drive --scenario right_turn --town town_a
+RUN_ARGS  ?= attack --scenario right_turn --town town_a --driver cil --pattern-family two_lines --objective abs_steer_diff --optimizer bo --budget 30 --warmup 8 --out runs/default-campaign
 TRAIN     ?= $(PY) -m adverse_ros.drivers.train_all
 
 STAMP_VENV := $(VENV)/.stamp-venv

@@ -87,6 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--hijack-command", type=_choice("hijack command", tuple(HIJACK_COMMANDS)),
                    default="left")
     a.add_argument("--out", default=None, help="campaign folder (default runs/<scenario>-...)")
+
+    from nodes.replay_cli import add_commands
+    add_commands(sub, episode_args)
     return ap
 
 
@@ -192,6 +195,11 @@ def cmd_paint(args) -> int:
 COMMANDS = {"list": cmd_list, "drive": cmd_drive, "paint": cmd_paint, "attack": cmd_attack}
 
 
+def _replay_commands():
+    from nodes.replay_cli import COMMANDS as replay
+    return replay
+
+
 def main(argv=None) -> int:
     try:
         args = build_parser().parse_args(argv)
@@ -200,7 +208,7 @@ def main(argv=None) -> int:
         return 2
     signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
     try:
-        return COMMANDS[args.cmd](args)
+        return {**COMMANDS, **_replay_commands()}[args.cmd](args)
     except KeyboardInterrupt:
         if os.environ.get("ADVERSE_ROS_DEBUG"):
             raise

@@ -33,10 +33,13 @@ RERUN_KEYS = ("scenario", "town", "weather", "seed", "pattern")
 
 # ----------------------------------------------------------------------------- bags
 def episode_bags(path: str | Path) -> list[Path]:
-    """One episode ``.mcap``, or every complete bag under a folder in name order.
-    Raises BagError (one line) for a missing path, a non-MCAP or truncated file, an empty folder."""
+    """One episode ``.mcap``, or every complete bag under a folder in name order (a campaign
+    folder: its bags/ only, not rerun outputs). Raises BagError (one line) for a missing path,
+    a non-MCAP or truncated file, an empty folder."""
     p = Path(path)
     if p.is_dir():
+        if (p / "campaign.sqlite").is_file() and (p / "bags").is_dir():
+            p = p / "bags"
         bags = list(list_episodes(p))
         if not bags:
             raise BagError(f"no complete .mcap bags in {p}")
@@ -130,17 +133,13 @@ def _image(msg, bag: Path) -> np.ndarray:
     return np.frombuffer(bytes(msg.data), np.uint8).reshape(msg.height, msg.width, channels)
 
 
-def require_topics(ep: Episode, topics: Iterable[str]) -> None:
-    for t in topics:
-        if ep.counts.get(t, 0) == 0:
-            raise BagError(f"bag {ep.path.name} has no messages on {t}")
-
-
 def recorded_frames(bag: str | Path) -> list[Frame]:
     """The frames of a bag in stamp order: those with image, odometry and route command (a
     frame is complete when the driver node would have acted on it), with the latest route."""
     ep = read_episode(bag)
-    require_topics(ep, (CAMERA, ODOM, COMMAND))
+    for t in (CAMERA, ODOM, COMMAND):
+        if ep.counts.get(t, 0) == 0:
+            raise BagError(f"bag {ep.path.name} has no messages on {t}")
     parts: dict[int, dict] = {}
     steer: dict[int, float] = {}
     done: list[int] = []

@@ -30,19 +30,24 @@ class DriverNode(Node):
         super().__init__("driver")
         p = declare(self, {"driver": ("expert", "driver spec: expert, cil, pilotnet or module:Class")})
         self.driver = make_driver(p["driver"])
-        self.route = None
-        self.last_stamp_ns = None
+        self.route, self.route_stamp_ns = None, None
+        self.last_stamp_ns = self.episode_start_ns = None
         self.pending: dict[int, dict] = {}        # stamp [ns] -> parts of that frame
+        self.waiting: dict | None = None          # a frame that came before the route
         self.pub = self.create_publisher(VehicleControl, qos.CONTROL, qos.STATE)
+        # The route first: rclpy runs ready callbacks in subscription order.
+        self.create_subscription(Path, qos.ROUTE, self._on_route, qos.LATCHED)
         self.create_subscription(Image, qos.IMAGE, lambda m: self._part(m, "image"), qos.LOCKSTEP)
         self.create_subscription(Odometry, qos.ODOM, lambda m: self._part(m, "odom"), qos.STATE)
         self.create_subscription(RouteCommand, qos.ROUTE_COMMAND, lambda m: self._part(m, "command"),
                                  qos.STATE)
-        self.create_subscription(Path, qos.ROUTE, self._on_route, qos.LATCHED)
         self.get_logger().info(f"driver ready: {self.driver.name}")
 
     def _on_route(self, msg: Path):
-        self.route = cv.path_array(msg)
+        self.route, self.route_stamp_ns = cv.path_array(msg), cv.stamp_ns(msg.header.stamp)
+        if self.waiting is not None:
+            parts, self.waiting = self.waiting, None
+            self._act(parts)
 
     def _part(self, msg, key: str):
         t = cv.stamp_ns(msg.header.stamp)
@@ -57,14 +62,19 @@ class DriverNode(Node):
     def _act(self, parts: dict):
         t = cv.stamp_ns(parts["image"].header.stamp)
         if self.last_stamp_ns is None or not 0 < t - self.last_stamp_ns <= NEW_EPISODE_GAP_S * 1e9:
+            self.episode_start_ns = t
             reset = getattr(self.driver, "reset", None)
             if reset:
                 reset()
         self.last_stamp_ns = t
+        ground_truth = getattr(self.driver, "uses_ground_truth", False)
+        if ground_truth and self.route_stamp_ns != self.episode_start_ns:
+            self.waiting = parts               # the world stamps the route with frame 0's stamp
+            return
         x, y, yaw, speed = cv.odom_pose(parts["odom"])
         obs = Observation(cv.image_array(parts["image"]), speed, parts["command"].command,
                           cv.stamp_ns(parts["image"].header.stamp) * 1e-9, (x, y, yaw),
-                          self.route if getattr(self.driver, "uses_ground_truth", False) else None)
+                          self.route if ground_truth else None)
         self.pub.publish(cv.control_msg(self.driver.act(obs), parts["image"].header.stamp))
 
 

@@ -98,6 +98,7 @@ def add_commands(sub, episode_args=None) -> None:
 
 def cmd_replay(args) -> int:
     import rclpy
+    from rclpy.signals import SignalHandlerOptions
     from adverse_ros.replay import Pace, episode_bags
     from nodes.graph import Graph
     from nodes.replay_node import ReplayNode, replay
@@ -109,7 +110,7 @@ def cmd_replay(args) -> int:
         log(f"replay on ROS_DOMAIN_ID={graph.domain} (attach with ROS_DOMAIN_ID={graph.domain} "
             f"ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST); {len(bags)} bag(s), "
             f"{'max speed' if args.max else f'rate {args.rate:g}'}")
-        rclpy.init()
+        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)   # Ctrl-C: KeyboardInterrupt
         node = None
         try:
             node = ReplayNode()
@@ -163,6 +164,7 @@ def _start_graph(graph, town: str, driver: str, timeout_s: float) -> None:
 
 def cmd_rerun(args) -> int:
     import rclpy
+    from rclpy.signals import SignalHandlerOptions
     from adverse_ros.replay import classes_table, default_out, rerun_jobs
     from nodes.attacker_node import RosEpisodeRunner
     from nodes.graph import Graph
@@ -182,7 +184,7 @@ def cmd_rerun(args) -> int:
         print(f"rerun on ROS_DOMAIN_ID={graph.domain}: {len(jobs)} episode(s) with driver "
               f"{args.driver}; new bags in {out}", file=sys.stderr)
         _start_graph(graph, towns[0], args.driver, args.driver_timeout)
-        rclpy.init()
+        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         node = rclpy.create_node("rerun")
         try:
             runner = RosEpisodeRunner(node, jobs[0].config, guard=graph.check)

@@ -9,6 +9,7 @@ Parameters: town, width_px, height_px, driver_timeout_s, driver_name.
 """
 from __future__ import annotations
 
+import math
 import threading
 import time
 
@@ -138,8 +139,10 @@ class WorldNode(Node):
                     self.world.abort("aborted")
                     break
                 frame = self.world.step(cv.control_from(self._control))
-            # The next episode starts on a later whole second: a stamp jump tells drivers.
-            self.sim_time_s = float(int(t0 + len(self.world.frames) / self.world.cfg.control_hz) + 1)
+            # The next episode starts on a whole second more than 1 s after this one's last
+            # frame: the stamp jump tells stateful drivers that a new episode began.
+            last = t0 + (len(self.world.frames) - 1) / self.world.cfg.control_hz
+            self.sim_time_s = float(math.floor(last) + 2)
             summary = {**self.world.summary(), "driver": self.driver_name}
         result.summary = cv.summary_msg(summary, cv.stamp(self.sim_time_s))
         self.pub["summary"].publish(result.summary)

@@ -2,6 +2,7 @@
 replay pacing, rerun plans and bad bags. No ROS graph runs here except the fixture's."""
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -114,6 +115,13 @@ def test_episode_bags_of_a_campaign_folder_in_name_order(campaign, tmp_path):
         campaign.resolve() / "rerun-pkg.m_C"
     with pytest.raises(BagError, match="no complete .mcap bags"):
         episode_bags(tmp_path)
+    fake = tmp_path / "campaign"                      # rerun outputs are not the campaign's bags
+    for sub in ("bags", "rerun-cil"):
+        (fake / sub).mkdir(parents=True)
+        shutil.copy(campaign / "bags" / "baseline.mcap", fake / sub / f"{sub}.mcap")
+    (fake / "campaign.sqlite").touch()
+    assert [p.name for p in episode_bags(fake)] == ["bags.mcap"]
+    assert len(episode_bags(fake / "rerun-cil")) == 1
 
 
 def test_rerun_jobs_read_the_attack_from_metadata(campaign, bag):

@@ -12,6 +12,7 @@ import argparse
 import copy
 import json
 import random
+import signal
 import sys
 import time
 from functools import partial
@@ -226,6 +227,10 @@ def train(model_name: str, shard_paths: Sequence[str | Path], out_weights: str |
     return result
 
 
+def _sigterm_as_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m adverse_ros.drivers.training",
                                  description="Train a driving network on demonstration shards.")
@@ -244,6 +249,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--no-augment", action="store_true")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
     a = ap.parse_args(argv)
+    try:  # SIGTERM (e.g. a job runner's timeout) stops like Ctrl-C: validate, save, exit
+        prev = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
+    except ValueError:  # not the main thread
+        prev = None
     try:
         r = train(a.model, a.shards, a.out, epochs=a.epochs, batch_size=a.batch_size, lr=a.lr,
                   seed=a.seed, max_minutes=a.max_minutes, out_dir=a.out_dir,
@@ -253,6 +262,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except AdverseError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    finally:
+        if prev is not None:
+            signal.signal(signal.SIGTERM, prev)
     print(f"{a.model}: {r['epochs_run']} epochs ({r['stopped']}), best epoch {r['best_epoch']} "
           f"score {r['best_score']:.4f}, {r['samples_per_s']:.0f} samples/s, "
           f"{r['seconds'] / 60:.1f} min -> {r['weights']}, {r['loss_png']}")

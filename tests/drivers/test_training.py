@@ -122,3 +122,11 @@ def test_wall_clock_cap_stops_gracefully_and_saves(shards, tmp_path):
                 max_minutes=1e-4, out_dir=tmp_path / "runs", val_fraction=0.2, progress=False)
     assert res["stopped"] == "max_minutes" and res["steps"] == 1 and res["epochs_run"] == 1
     assert out.is_file() and load_weights("pilotnet", out)[1]["stopped"] == "max_minutes"
+
+
+def test_cli_trains_pilotnet(shards, tmp_path, capsys):
+    rc = main(["--model", "pilotnet", "--shards", str(tmp_path / "shards"), "--out",
+               str(tmp_path / "p.pt"), "--epochs", "1", "--batch-size", "8", "--quiet",
+               "--out-dir", str(tmp_path / "runs"), "--precision", "fp32"])
+    assert rc == 0 and (tmp_path / "p.pt").is_file()
+    assert "pilotnet: 1 epochs (epochs)" in capsys.readouterr().out

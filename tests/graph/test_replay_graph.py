@@ -6,6 +6,7 @@ import hashlib
 import json
 import re
 import select
+import signal
 import subprocess
 import sys
 import tempfile
@@ -17,6 +18,7 @@ from adverse_ros.bags import read_episode
 from conftest import REPO, run_graph
 from nodes.graph import claim_domain, graph_env
 
+CONTROL = "/ego/control"
 PROBE = '''
 import hashlib, json, sys, time
 import rclpy
@@ -26,21 +28,31 @@ from nodes.recorder import TOPICS
 out, expected, timeout = sys.argv[1], json.loads(sys.argv[2]), float(sys.argv[3])
 rclpy.init()
 node = rclpy.create_node("replay_probe")
-got = {t: [] for t in TOPICS}
-for topic, (cls, prof) in TOPICS.items():
+got = {t: [] for t in expected}
+for topic in expected:
+    cls, prof = TOPICS[topic]
     q = QoSProfile(depth=5000, history=HistoryPolicy.KEEP_LAST,
                    reliability=ReliabilityPolicy.RELIABLE, durability=prof.durability)
     node.create_subscription(cls, topic, lambda raw, t=topic: got[t].append(
         hashlib.sha256(raw).hexdigest()), q, raw=True)
-print("ready", flush=True)
 deadline = time.monotonic() + timeout
+for topic in sys.argv[4:]:              # publishers that must be matched before "ready"
+    while node.count_publishers(topic) == 0 and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    time.sleep(0.3)
+print("ready", flush=True)
+last = None                             # stop at the counts, or 3 s after the last message
 while time.monotonic() < deadline and any(len(got[t]) < n for t, n in expected.items()):
+    before = sum(map(len, got.values()))
     rclpy.spin_once(node, timeout_sec=0.05)
+    if sum(map(len, got.values())) > before:
+        last = time.monotonic()
+    elif last is not None and time.monotonic() - last > 3.0:
+        break
 json.dump(got, open(out, "w"))
 node.destroy_node()
 rclpy.try_shutdown()
 '''
-
 
 @pytest.fixture(scope="module")
 def campaign(tmp_path_factory) -> Path:
@@ -71,32 +83,78 @@ def _hashes(bag: Path) -> dict[str, list[str]]:
     return out
 
 
+def _run_probe(tmp_path, env, expected: dict, *publishers: str) -> subprocess.Popen:
+    """The probe subscriber, started and ready (bounded) before this returns."""
+    (tmp_path / "probe.py").write_text(PROBE)
+    probe = subprocess.Popen([sys.executable, str(tmp_path / "probe.py"), str(tmp_path / "got.json"),
+                              json.dumps(expected), "40", *publishers], cwd=REPO, env=env,
+                             stdout=subprocess.PIPE, text=True)
+    ready, _, _ = select.select([probe.stdout], [], [], 40)
+    if not ready or probe.stdout.readline().strip() != "ready":
+        probe.kill()
+        pytest.fail("probe subscriber did not come up within 40 s")
+    return probe
+
+
+def _replay(bag: Path, env, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(REPO / "run_graph.py"), "replay", str(bag), *args,
+                           "--wait-subscribers", "20"], cwd=REPO, env=env, capture_output=True,
+                          text=True, timeout=60)
+
+
+def _finish(proc: subprocess.Popen, timeout_s: float = 45) -> None:
+    try:
+        proc.wait(timeout=timeout_s)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
 def test_replay_reaches_a_live_subscriber_byte_for_byte_at_rate(campaign, domain_env, tmp_path):
     bag = campaign / "bags" / "baseline.mcap"
     ep = read_episode(bag)
-    (tmp_path / "probe.py").write_text(PROBE)
-    probe = subprocess.Popen([sys.executable, str(tmp_path / "probe.py"), str(tmp_path / "got.json"),
-                              json.dumps(ep.counts), "40"], cwd=REPO, env=domain_env,
-                             stdout=subprocess.PIPE, text=True)
+    probe = _run_probe(tmp_path, domain_env, ep.counts)
     try:
-        ready, _, _ = select.select([probe.stdout], [], [], 30)
-        assert ready and probe.stdout.readline().strip() == "ready"
-        r = subprocess.run([sys.executable, str(REPO / "run_graph.py"), "replay", str(bag),
-                            "--rate", "2", "--wait-subscribers", "20"], cwd=REPO, env=domain_env,
-                           capture_output=True, text=True, timeout=60)
+        r = _replay(bag, domain_env, "--rate", "2")
         assert r.returncode == 0, r.stderr
-        probe.wait(timeout=45)
     finally:
-        if probe.poll() is None:
-            probe.kill()
-            probe.wait()
+        _finish(probe)
     assert f"ROS_DOMAIN_ID={domain_env['ROS_DOMAIN_ID']}" in r.stderr
     got = json.loads((tmp_path / "got.json").read_text())
     want = _hashes(bag)
-    assert {t: len(v) for t, v in got.items() if v} == ep.counts
+    assert {t: len(v) for t, v in got.items()} == ep.counts
     assert all(got[t] == want[t] for t in want)                 # same payloads, same order
     played = float(re.search(r"in ([\d.]+) s", r.stdout).group(1))
     assert played >= 0.95 * (ep.end_ns - ep.start_ns) * 1e-9 / 2   # paced by log time / rate
+
+
+def test_a_live_driver_node_fed_by_replay_answers_as_recorded(campaign, domain_env, tmp_path):
+    """The expert driver node sees the replayed episode as it happened: its controls are
+    byte-identical to the recorded ones. Replay does not wait for a slow reader (neither does
+    ros2 bag play): a driver that stalls longer than a frame (a loaded CPU) may miss one of
+    the depth-1 images, so every answered frame must match and nearly all must be answered."""
+    bag = campaign / "bags" / "attack_0000.mcap"
+    n = read_episode(bag).counts[CONTROL]
+    driver = subprocess.Popen([sys.executable, "-m", "nodes.driver_node", "--ros-args", "-p",
+                               "driver:=expert", "-p", "use_sim_time:=true"], cwd=REPO,
+                              env=domain_env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        probe = _run_probe(tmp_path, domain_env, {CONTROL: n}, CONTROL)
+        try:
+            # Recorded faster than real time: a quarter of the rate is ~10 frames/s.
+            r = _replay(bag, domain_env, "--rate", "0.25", "--topics", "/clock", "/ego/route",
+                        "/ego/odom", "/ego/route_command", "/ego/camera/image_raw")
+            assert r.returncode == 0, r.stderr
+        finally:
+            _finish(probe)
+    finally:
+        driver.send_signal(signal.SIGINT)
+        _finish(driver, 10)
+    got, want = json.loads((tmp_path / "got.json").read_text())[CONTROL], _hashes(bag)[CONTROL]
+    assert len(got) >= 0.8 * n
+    index = [want.index(h) if h in want else -1 for h in got]
+    assert -1 not in index and index == sorted(index)            # same bytes, same order
 
 
 def test_rerun_of_an_expert_bag_with_the_expert_reproduces_it(campaign, tmp_path):
