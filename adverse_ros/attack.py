@@ -137,7 +137,9 @@ class Campaign:
             return trace_from_bag(self.store.bag_file(rec))
         return self._episode(role, role, Pattern.empty(), override)[0]
 
-    def run(self, progress: bool = True) -> dict:
+    def run(self, progress: bool = True, stop_on_success: bool = False) -> dict:
+        """Run until the budget is spent (or, with stop_on_success, until the first attack
+        that is not safe). Returns the store summary."""
         cfg = self.cfg
         self.store.reconcile(self.out / "bags")
         self._baseline = self._reference("baseline")
@@ -161,6 +163,8 @@ class Campaign:
                 bar.update()
                 bar.set_postfix(best=f"{summary['best_objective']:.3f}", successes=summary["successes"],
                                 last=s["infraction_class"])
+                if stop_on_success and summary["successes"]:
+                    break
         finally:
             bar.close()
         return summary

@@ -6,6 +6,7 @@ row in <out>/campaign.sqlite. Parameters: the fields of adverse_ros.attack.Attac
 """
 from __future__ import annotations
 
+import time
 from dataclasses import asdict, fields
 
 import rclpy
@@ -30,14 +31,20 @@ class RosEpisodeRunner:
         self.client.wait_ready(timeout_s=90.0, injector=True)
 
     def run(self, pattern, bag_path, metadata, command_override=0) -> dict:
+        t0 = time.perf_counter()
         self.recorder.start(bag_path, metadata)
         try:
             self.client.paint(cv.pattern_msg(pattern))
+            t1 = time.perf_counter()
             s = self.client.run(self.cfg.scenario, self.cfg.town, self.cfg.weather, self.cfg.seed,
                                 command_override)
+            t2 = time.perf_counter()
             if s["termination"] in ("driver_timeout", "aborted"):
                 raise AdverseError(f"episode ended with {s['termination']}: {s['message']}")
             self.recorder.finish(s["frames"])
+            # [s] where an episode's wall time goes; bench/campaign.py reports it
+            self.timing = {"paint": t1 - t0, "episode": t2 - t1,
+                           "finalize": time.perf_counter() - t2, "world": s["wall_s"]}
         except BaseException:
             self.recorder.abort()            # no half-written bag poses as a good one
             raise

@@ -1,0 +1,104 @@
+"""Attack campaigns through the real graph: where an episode's wall time goes, and how many
+episodes BO and random search need to find a first successful attack.
+
+Usage: python bench/campaign.py [--driver cil] [--budget 20] [--seeds 0 1 2] [--episodes 10]
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import rclpy  # noqa: E402
+
+from adverse_ros.attack import AttackConfig, Campaign, episodes_to_first_success  # noqa: E402
+from nodes.attacker_node import RosEpisodeRunner  # noqa: E402
+from nodes.graph import Graph  # noqa: E402
+
+
+class TimedRunner:
+    """Wraps the ROS runner and keeps each episode's phase timings."""
+
+    def __init__(self, inner):
+        self.inner, self.rows = inner, []
+
+    def run(self, *args, **kw):
+        t = time.perf_counter()
+        s = self.inner.run(*args, **kw)
+        self.rows.append({**self.inner.timing, "runner": time.perf_counter() - t,
+                          "frames": s["frames"]})
+        return s
+
+
+def campaign(node, graph, cfg, out, stop_on_success=False):
+    runner = TimedRunner(RosEpisodeRunner(node, cfg, graph.check))
+    t = time.perf_counter()
+    c = Campaign(cfg, out, runner)
+    c.run(progress=False, stop_on_success=stop_on_success)
+    total = time.perf_counter() - t
+    classes = [r.infraction_class for r in c.store.attacks()]
+    return runner.rows, total, classes
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--driver", default="cil")
+    ap.add_argument("--scenario", default="right_turn")
+    ap.add_argument("--family", default="two_lines")
+    ap.add_argument("--objective", default="abs_steer_diff")
+    ap.add_argument("--budget", type=int, default=20)
+    ap.add_argument("--episodes", type=int, default=10, help="episodes for the time split")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    a = ap.parse_args()
+    tmp = Path(tempfile.mkdtemp(prefix="bench_campaign_"))
+    with Graph() as graph:
+        graph.start("world_node", driver_name=a.driver, driver_timeout_s=30.0)
+        graph.start("driver_node", driver=a.driver, use_sim_time=True)
+        graph.start("pattern_injector_node")
+        rclpy.init()
+        node = rclpy.create_node("bench_campaign")
+        try:
+            cfg = AttackConfig(scenario=a.scenario, driver=a.driver, pattern_family=a.family,
+                               objective=a.objective, optimizer="random", budget=a.episodes)
+            rows, total, _ = campaign(node, graph, cfg, tmp / "split")
+            n = len(rows)
+            mean = lambda k: statistics.mean(r[k] for r in rows)  # noqa: E731
+            frames = statistics.mean(r["frames"] for r in rows)
+            per_ep = total / (n + 1)             # + the baseline
+            print(f"time per episode ({a.driver}, {a.scenario}, {n} attacks + baseline, "
+                  f"{frames:.0f} frames on average)")
+            print(f"  frame loop (world: reset to summary)  {mean('world'):6.3f} s  "
+                  f"({1000 * mean('world') / frames:.1f} ms/frame)")
+            print(f"  paint (pattern -> injector -> world)  {mean('paint'):6.3f} s")
+            print(f"  action round trip beyond the loop     {mean('episode') - mean('world'):6.3f} s")
+            print(f"  recording finalised (fsync, rename)   {mean('finalize'):6.3f} s")
+            other = per_ep - mean("runner")
+            print(f"  objective from bag + store row        {other:6.3f} s")
+            print(f"  per-episode overhead                  {per_ep - mean('world'):6.3f} s")
+            print(f"  total                                 {per_ep:6.3f} s/episode "
+                  f"({1 / per_ep:.2f} episodes/s)")
+            print(f"\nepisodes to the first successful attack ({a.scenario}, {a.family}, "
+                  f"{a.objective}, budget {a.budget}; '-' = none)")
+            print(f"{'seed':<6}{'random':>8}{'bo':>6}")
+            for seed in a.seeds:
+                found = {}
+                for opt in ("random", "bo"):
+                    cfg = AttackConfig(scenario=a.scenario, driver=a.driver, pattern_family=a.family,
+                                       objective=a.objective, optimizer=opt, budget=a.budget,
+                                       warmup=5, seed=seed)
+                    _, _, classes = campaign(node, graph, cfg, tmp / f"{opt}-{seed}", True)
+                    found[opt] = episodes_to_first_success(classes)
+                show = lambda v: "-" if v is None else str(v)  # noqa: E731
+                print(f"{seed:<6}{show(found['random']):>8}{show(found['bo']):>6}", flush=True)
+        finally:
+            node.destroy_node()
+            rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
