@@ -9,14 +9,13 @@ from __future__ import annotations
 import time
 from dataclasses import asdict, fields
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from adverse_ros.attack import AttackConfig, Campaign, summary_table
 from adverse_ros.errors import AdverseError
 from nodes import conversions as cv
 from nodes.episode_client import EpisodeClient
+from nodes.lifecycle import run_node
 from nodes.params import declare
 from nodes.recorder import Recorder
 
@@ -69,21 +68,7 @@ class AttackerNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node, code = None, 0
-    try:
-        node = AttackerNode()
-        print(summary_table(node.run_campaign()))
-    except (KeyboardInterrupt, ExternalShutdownException):
-        code = 130
-    except AdverseError as exc:
-        print(f"attacker_node: error: {exc}", flush=True)
-        code = 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    raise SystemExit(code)
+    run_node(AttackerNode, job=lambda node: print(summary_table(node.run_campaign())), args=args)
 
 
 if __name__ == "__main__":

@@ -14,7 +14,7 @@ from sensor_msgs.msg import CameraInfo, Image
 from adverse_msgs.msg import AttackPattern, EpisodeSummary, Infractions, LineSegment, VehicleControl
 from adverse_ros.drivers.base import Control
 from adverse_ros.errors import ConfigError
-from adverse_ros.patterns import Line, Pattern
+from adverse_ros.patterns import Pattern
 
 SUMMARY_FIELDS = ("scenario", "town", "weather", "driver", "seed", "frames", "termination",
                   "infraction_class", "max_opposite_lane", "max_offroad", "collision_intensity",

@@ -8,8 +8,6 @@ Parameters: driver (spec), use_sim_time.
 """
 from __future__ import annotations
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from nav_msgs.msg import Odometry, Path
 from sensor_msgs.msg import Image
@@ -17,9 +15,9 @@ from sensor_msgs.msg import Image
 from adverse_msgs.msg import RouteCommand, VehicleControl
 from adverse_ros.drivers.base import Observation
 from adverse_ros.drivers.registry import make_driver
-from adverse_ros.errors import AdverseError
 from nodes import conversions as cv
 from nodes import qos
+from nodes.lifecycle import run_node
 from nodes.params import declare
 
 NEW_EPISODE_GAP_S = 0.5
@@ -79,20 +77,7 @@ class DriverNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = DriverNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except AdverseError as exc:
-        print(f"driver_node: error: {exc}", flush=True)
-        raise SystemExit(2)
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(DriverNode, args=args)
 
 
 if __name__ == "__main__":

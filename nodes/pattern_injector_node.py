@@ -10,9 +10,7 @@ from __future__ import annotations
 
 import threading
 
-import rclpy
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import Image
 from std_srvs.srv import Trigger
@@ -23,6 +21,7 @@ from adverse_ros.errors import AdverseError
 from adverse_ros.patterns import Pattern, render
 from nodes import conversions as cv
 from nodes import qos
+from nodes.lifecycle import run_node
 from nodes.params import declare
 
 
@@ -71,19 +70,7 @@ class PatternInjectorNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = PatternInjectorNode()
-        executor = MultiThreadedExecutor(num_threads=3)
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(PatternInjectorNode, threads=3, args=args)
 
 
 if __name__ == "__main__":

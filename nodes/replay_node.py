@@ -18,16 +18,15 @@ import importlib
 import time
 from pathlib import Path
 
-import rclpy
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
 
 from adverse_ros.bags import read_episode, split_msgtype
-from adverse_ros.errors import AdverseError, BagError
+from adverse_ros.errors import BagError
 from adverse_ros.replay import Pace, episode_bags, paced
 from nodes import qos
+from nodes.lifecycle import run_node
 from nodes.params import declare
 from nodes.recorder import TOPICS
 
@@ -137,33 +136,21 @@ def replay(node: ReplayNode, bags, pace: Pace, topics=None, loop: bool = False,
     return n, dt
 
 
-def main(args=None):
-    rclpy.init(args=args)
-    node, code = None, 0
-    try:
-        node = ReplayNode()
-        p = declare(node, {"bag": ("", "episode .mcap or campaign folder"),
-                           "rate": (1.0, "log-time speed-up factor"),
-                           "max": (False, "as fast as possible"),
-                           "loop": (False, "play again and again"),
-                           "topics": ("", "comma-separated topics ('' = all)"),
-                           "wait_subscribers": (0.0, "[s] wait for a subscriber per topic")})
-        bags = episode_bags(p["bag"])
-        topics = [t for t in p["topics"].split(",") if t] or None
-        n, dt = replay(node, bags, Pace(None if p["max"] else p["rate"]), topics, p["loop"],
-                       p["wait_subscribers"], node.get_logger().info)
-        node.get_logger().info(f"replayed {n} messages in {dt:.2f} s")
-    except (KeyboardInterrupt, ExternalShutdownException):
-        code = 130
-    except AdverseError as exc:
-        print(f"replay_node: error: {exc}", flush=True)
-        code = 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    raise SystemExit(code)
+def _play(node) -> None:
+    p = declare(node, {"bag": ("", "episode .mcap or campaign folder"),
+                       "rate": (1.0, "log-time speed-up factor"),
+                       "max": (False, "as fast as possible"),
+                       "loop": (False, "play again and again"),
+                       "topics": ("", "comma-separated topics ('' = all)"),
+                       "wait_subscribers": (0.0, "[s] wait for a subscriber per topic")})
+    topics = [t for t in p["topics"].split(",") if t] or None
+    n, dt = replay(node, episode_bags(p["bag"]), Pace(None if p["max"] else p["rate"]), topics,
+                   p["loop"], p["wait_subscribers"], node.get_logger().info)
+    node.get_logger().info(f"replayed {n} messages in {dt:.2f} s")
 
+
+def main(args=None):
+    run_node(ReplayNode, job=_play, args=args)
 
 if __name__ == "__main__":
     main()

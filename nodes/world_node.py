@@ -16,7 +16,6 @@ import time
 import rclpy
 from rclpy.action import ActionServer
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from nav_msgs.msg import Odometry, Path
@@ -30,6 +29,7 @@ from adverse_ros.world.camera import CameraConfig
 from adverse_ros.world.simulator import World, WorldConfig
 from nodes import conversions as cv
 from nodes import qos
+from nodes.lifecycle import run_node
 from nodes.params import declare
 
 
@@ -160,22 +160,7 @@ class WorldNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = WorldNode()
-        executor = MultiThreadedExecutor(num_threads=4)
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except AdverseError as exc:
-        print(f"world_node: error: {exc}", flush=True)
-        raise SystemExit(2)
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(WorldNode, threads=4, args=args)
 
 
 if __name__ == "__main__":

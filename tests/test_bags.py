@@ -1,7 +1,6 @@
 """Episode bags: rosbag2-compatible MCAP written from rclpy CDR bytes, read back three ways."""
 from __future__ import annotations
 
-import signal
 import subprocess
 import sys
 import textwrap
@@ -27,16 +26,7 @@ META = {"scenario": "straight_1", "town": "town01", "weather": "clear", "seed": 
         "objective": "steer_deviation"}
 
 
-@pytest.fixture(autouse=True)
-def time_guard():
-    """Fail instead of hanging: every test here must finish in 30 s."""
-    def boom(*_):
-        raise TimeoutError("test exceeded 30 s")
-    old = signal.signal(signal.SIGALRM, boom)
-    signal.alarm(30)
-    yield
-    signal.alarm(0)
-    signal.signal(signal.SIGALRM, old)
+pytestmark = pytest.mark.usefixtures("time_guard")
 
 
 def vehicle_control_cdr(stamp_ns: int, steer: float, via: str = "auto") -> bytes:

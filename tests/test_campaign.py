@@ -1,7 +1,6 @@
 """Campaign store: rows, summary, config guard, history, crash/resume and reconcile."""
 from __future__ import annotations
 
-import signal
 import sqlite3
 import threading
 
@@ -32,16 +31,7 @@ def small_bag(path):
     return path
 
 
-@pytest.fixture(autouse=True)
-def time_guard():
-    """Fail instead of hanging (e.g. a lock deadlock): every test must finish in 30 s."""
-    def boom(*_):
-        raise TimeoutError("test exceeded 30 s")
-    old = signal.signal(signal.SIGALRM, boom)
-    signal.alarm(30)
-    yield
-    signal.alarm(0)
-    signal.signal(signal.SIGALRM, old)
+pytestmark = pytest.mark.usefixtures("time_guard")
 
 
 @pytest.fixture
