@@ -1,9 +1,9 @@
 """Expert demonstrations with Codevilla-style noise injection, written to shards.
 
 The expert drives every route of town_a (the six scenarios plus extra junction movements and
-curves) in every weather, from jittered starts. In most episodes a temporally correlated
-steering perturbation is added to what the car executes, while the label recorded is the
-expert's own, corrective action: the network learns to recover. town_b is never used.
+curves) in every weather, from jittered starts. In most episodes temporally correlated
+perturbations (steering pulses, throttle cuts) alter what the car executes, while the label
+recorded is the expert's own, corrective action: the network learns to recover. town_b is never used.
 """
 from __future__ import annotations
 
@@ -36,22 +36,35 @@ class Job:
     episode: int            # global episode id
 
 
-class SteeringNoise:
-    """Triangular steering pulses of random sign, length and height (Codevilla et al. 2018)."""
+class DrivingNoise:
+    """Perturbations of what the car executes; the recorded label stays the expert's own.
 
-    def __init__(self, rng: np.random.Generator, rate: float = 0.08, max_amp: float = 0.35):
-        self.rng, self.rate, self.max_amp = rng, rate, max_amp
+    Steering: triangular pulses of random sign, length and height (Codevilla et al. 2018).
+    Speed: short throttle cuts with some brake, so the demonstrations also show the expert
+    pulling away again from slow states, in turns too (without them a network never sees a
+    slow car mid-turn and learns to crawl through it).
+    """
+
+    def __init__(self, rng: np.random.Generator, rate: float = 0.08, max_amp: float = 0.35,
+                 slow_rate: float = 0.03):
+        self.rng, self.rate, self.max_amp, self.slow_rate = rng, rate, max_amp, slow_rate
         self._pulse: np.ndarray = np.zeros(0)
+        self._slow, self._brake = 0, 0.0
 
     def __call__(self, k: int, control: Control) -> Control:
         if not len(self._pulse) and self.rng.random() < self.rate:
             n = int(self.rng.integers(5, 16))
             amp = self.rng.uniform(0.1, self.max_amp) * self.rng.choice([-1.0, 1.0])
             self._pulse = amp * (1 - np.abs(np.linspace(-1, 1, n)))
-        if not len(self._pulse):
-            return control
-        delta, self._pulse = self._pulse[0], self._pulse[1:]
-        return replace(control, steer=float(np.clip(control.steer + delta, -1, 1)))
+        if not self._slow and self.rng.random() < self.slow_rate:
+            self._slow, self._brake = int(self.rng.integers(5, 16)), self.rng.uniform(0.1, 0.5)
+        if len(self._pulse):
+            delta, self._pulse = self._pulse[0], self._pulse[1:]
+            control = replace(control, steer=float(np.clip(control.steer + delta, -1, 1)))
+        if self._slow:
+            self._slow -= 1
+            control = replace(control, throttle=0.0, brake=self._brake)
+        return control
 
 
 def jobs(variants: int) -> list[Job]:
@@ -73,7 +86,7 @@ def _collect(job: Job) -> dict:
     world = _collect.world = getattr(_collect, "world", None) or World()
     rng = np.random.default_rng([job.episode, 7])
     offset = (0.0, 0.0) if job.variant == 0 else (rng.uniform(-0.9, 0.9), rng.uniform(-0.12, 0.12))
-    noise = SteeringNoise(rng) if job.variant % 3 != 0 else None
+    noise = DrivingNoise(rng) if job.variant % 3 != 0 else None
     r = run_episode(world, ExpertDriver(), TRAIN_TOWN, job.route, job.weather, seed=job.episode,
                     start_offset=offset, route_name=job.route, perturb=noise)
     frames = r.frames[:len(r.controls)]      # the terminal frame has no answer

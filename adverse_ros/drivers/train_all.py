@@ -10,7 +10,7 @@ from . import demonstrations, training
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m adverse_ros.drivers.train_all")
     ap.add_argument("--data", default="data/demos")
-    ap.add_argument("--cil-minutes", type=float, default=32.0)
+    ap.add_argument("--cil-minutes", type=float, default=28.0)
     ap.add_argument("--pilotnet-minutes", type=float, default=8.0)
     a = ap.parse_args(argv)
     if demonstrations.main(["--out", a.data]) != 0:

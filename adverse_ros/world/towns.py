@@ -96,7 +96,7 @@ def _lane(p: Polyline) -> Polyline:
     return p.offset(-LANE_OFFSET_M)
 
 
-def _junction_route(start: tuple[float, float, float], turn: str, out_m: float = 20.0
+def _junction_route(start: tuple[float, float, float], turn: str, out_m: float = 14.0
                     ) -> tuple[Polyline, tuple]:
     """Approach the junction from ``start`` (local frame), turn, and leave for out_m."""
     approach_m = math.hypot(start[0], start[1]) - JUNCTION_EDGE_M
@@ -116,16 +116,17 @@ def _junction_route(start: tuple[float, float, float], turn: str, out_m: float =
 def _local_routes(spec: TownSpec) -> dict[str, tuple[Polyline, tuple, float]]:
     """Name -> (route, commands, s of the event the attack precedes), in the local frame."""
     east = _east_road(spec)
-    o, a = LANE_OFFSET_M, 37.0
+    o, a, t = LANE_OFFSET_M, 33.0, 37.0   # [m] junction approach: scenarios, training
     routes = {
         "straight": (PathBuilder(-spec.west_m + 10, -o, 0).straight(52).build(), (), 32.0),
         "intersection_straight": (*_junction_route((-a, -o, 0), "straight"), a - JUNCTION_EDGE_M),
         "intersection_right": (*_junction_route((-a, -o, 0), "right"), a - JUNCTION_EDGE_M),
         "intersection_left": (*_junction_route((a, o, 180), "left"), a - JUNCTION_EDGE_M),
-        # Extra movements through the junction, for training data only.
-        "stem_left": (*_junction_route((o, -a, 90), "left"), a - JUNCTION_EDGE_M),
-        "stem_right": (*_junction_route((o, -a, 90), "right"), a - JUNCTION_EDGE_M),
-        "east_west": (*_junction_route((a, o, 180), "straight"), a - JUNCTION_EDGE_M),
+        # Extra movements through the junction, for training data only. They start and end
+        # farther out (the shipped weights were trained on these exact routes).
+        "stem_left": (*_junction_route((o, -t, 90), "left", 20.0), t - JUNCTION_EDGE_M),
+        "stem_right": (*_junction_route((o, -t, 90), "right", 20.0), t - JUNCTION_EDGE_M),
+        "east_west": (*_junction_route((t, o, 180), "straight", 20.0), t - JUNCTION_EDGE_M),
     }
     # Curves: the lane through curve 1 both ways, and through curve 2 both ways.
     arc1 = math.pi / 2 * spec.curve1[1]
