@@ -7,7 +7,6 @@ Usage: python bench/episode.py [--episodes N] [--driver expert]
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
 import time
 from pathlib import Path

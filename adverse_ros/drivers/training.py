@@ -97,7 +97,8 @@ def train(model_name: str, shard_paths: Sequence[str | Path], out_weights: str |
 
     Stops after ``epochs``, or ``max_steps`` optimiser steps, or when ``max_minutes`` of wall
     clock would be exceeded (mid-epoch if needed, leaving time for validation; it still
-    validates and saves). ``bf16=None`` uses bf16 autocast where the CPU has AMX/AVX512-BF16.
+    validates and saves; no epoch is started if under a quarter of one would fit).
+    ``bf16=None`` uses bf16 autocast where the CPU has AMX/AVX512-BF16.
     Returns the result dict that is also written to ``out_dir/<model>_train.json``.
     """
     if model_name not in MODELS:
@@ -147,11 +148,17 @@ def train(model_name: str, shard_paths: Sequence[str | Path], out_weights: str |
             "data_bytes": data.nbytes, "shards": [p.name for p in data.paths],
             "towns": sorted(set(data.town.tolist())),
             "weathers": sorted(set(data.weather.tolist()))}
-    hist = {"train_loss": [], "val_loss": [], "val_mae": [], "lr": [], "epoch_s": []}
+    hist = {"train_loss": [], "val_loss": [], "val_mae": [], "lr": [], "epoch_s": [],
+            "batches": []}  # batches < len(loader) marks a partial (capped) last epoch
     best, best_state, best_epoch, steps, stop = float("inf"), None, 0, 0, "epochs"
     n_seen, train_s, val_s_est = 0, 0.0, None
 
     for epoch in range(1, epochs + 1):
+        if hist["epoch_s"] and val_s_est is not None:  # a sliver of an epoch is not worth it
+            left = deadline - time.monotonic() - val_s_est - 5.0
+            if left < 0.25 * (hist["epoch_s"][-1] - val_s_est):
+                stop = "max_minutes"
+                break
         data.set_epoch(epoch)
         model.train()
         te, run_loss, nb = time.monotonic(), 0.0, 0
@@ -202,6 +209,7 @@ def train(model_name: str, shard_paths: Sequence[str | Path], out_weights: str |
         hist["val_mae"].append(mae)
         hist["lr"].append(opt.param_groups[0]["lr"])
         hist["epoch_s"].append(time.monotonic() - te)
+        hist["batches"].append(nb)
         if score < best:
             best, best_epoch = score, epoch
             best_state = copy.deepcopy(model.state_dict())

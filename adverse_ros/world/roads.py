@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .geometry import STEP_M, Polyline
+from .geometry import Polyline
 
 LANE_WIDTH_M = 3.5
 HALF_ROAD_M = LANE_WIDTH_M            # two lanes

@@ -26,7 +26,7 @@ from .scenarios import CANVAS_PX, CONTROL_HZ, SCENARIOS, Scenario
 from .scene import Scene
 from .towns import Town, load_town
 from .vehicle import VehicleParams, VehicleState, step, stopped
-from .weather import Weather, apply_effects, get_weather
+from .weather import apply_effects, get_weather
 
 TERMINATIONS = ("goal", "frame_limit", "collision", "off_route", "driver_timeout", "aborted")
 
