@@ -11,13 +11,15 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m adverse_ros.drivers.train_all")
     ap.add_argument("--data", default="data/demos")
     ap.add_argument("--cil-minutes", type=float, default=28.0)
-    ap.add_argument("--pilotnet-minutes", type=float, default=8.0)
+    ap.add_argument("--pilotnet-minutes", type=float, default=7.0)
     a = ap.parse_args(argv)
     if demonstrations.main(["--out", a.data]) != 0:
         return 2
-    for model, minutes in (("cil", a.cil_minutes), ("pilotnet", a.pilotnet_minutes)):
+    # The shipped weights: CIL on 2 threads, PilotNet on 1 (it ran beside other work).
+    for model, minutes, threads in (("cil", a.cil_minutes, 2), ("pilotnet", a.pilotnet_minutes, 1)):
         rc = training.main(["--model", model, "--shards", a.data, "--out", f"weights/{model}.pt",
-                            "--epochs", "40", "--max-minutes", str(minutes), "--out-dir", "docs/training"])
+                            "--epochs", "40", "--max-minutes", str(minutes), "--threads", str(threads),
+                            "--out-dir", "docs/training"])
         if rc != 0:
             return rc
     return 0
