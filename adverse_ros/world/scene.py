@@ -87,6 +87,7 @@ class Scene:
         self.client = BulletClient(connection_mode=p.DIRECT)
         self._tmp = Path(tempfile.mkdtemp(prefix="adverse_ros_tex_"))
         self.texture_loads = 0
+        self._bases: dict[AttackRegion, np.ndarray] = {}
         self._build()
 
     # -- building ---------------------------------------------------------------------------
@@ -160,7 +161,13 @@ class Scene:
 
     # -- decal ------------------------------------------------------------------------------
     def decal_base(self, region: AttackRegion) -> np.ndarray:
-        """The road paint under the patch: CANVAS_PX x CANVAS_PX x 3 uint8, canvas orientation."""
+        """The road paint under the patch: CANVAS_PX x CANVAS_PX x 3 uint8, canvas orientation.
+        Cached per region: painting it queries 40,000 ground points (about 20 ms)."""
+        if region not in self._bases:
+            self._bases[region] = self._paint_under(region)
+        return self._bases[region]
+
+    def _paint_under(self, region: AttackRegion) -> np.ndarray:
         h = region.size_m / 2 - region.m_per_px / 2
         u = np.linspace(h, -h, CANVAS_PX)
         fwd = np.array([math.cos(region.yaw), math.sin(region.yaw)])
