@@ -65,11 +65,11 @@ def main() -> int:
             cfg = AttackConfig(scenario=a.scenario, driver=a.driver, pattern_family=a.family,
                                objective=a.objective, optimizer="random", budget=a.episodes)
             rows, total, _ = campaign(node, graph, cfg, tmp / "split")
-            n = len(rows)
+            n = len(rows)                        # the baseline and the attacks
             mean = lambda k: statistics.mean(r[k] for r in rows)  # noqa: E731
             frames = statistics.mean(r["frames"] for r in rows)
-            per_ep = total / (n + 1)             # + the baseline
-            print(f"time per episode ({a.driver}, {a.scenario}, {n} attacks + baseline, "
+            per_ep = total / n
+            print(f"time per episode ({a.driver}, {a.scenario}, {n - 1} attacks + baseline, "
                   f"{frames:.0f} frames on average)")
             print(f"  frame loop (world: reset to summary)  {mean('world'):6.3f} s  "
                   f"({1000 * mean('world') / frames:.1f} ms/frame)")
