@@ -18,25 +18,16 @@ from adverse_ros.world.weather import WEATHERS  # noqa: E402
 DOCS = Path(__file__).resolve().parent
 
 
-def scenario_frames(world):
-    fig, axes = plt.subplots(2, 3, figsize=(12, 3.6))
-    for ax, name in zip(axes.ravel(), SCENARIOS):
-        ax.imshow(world.reset("town_a", name, "clear_noon").image)
-        ax.set_title(f"town_a / {name}", fontsize=9)
+def frame_grid(world, shots, rows, cols, size, out):
+    """One camera frame per (town, scenario, weather) in shots, on a rows x cols grid."""
+    fig, axes = plt.subplots(rows, cols, figsize=size)
+    for ax, (town, scenario, weather) in zip(np.ravel(axes), shots):
+        ax.imshow(world.reset(town, scenario, weather).image)
+        ax.set_title(f"{town} / {scenario}" + ("" if weather == "clear_noon" else f" / {weather}"),
+                     fontsize=9)
         ax.axis("off")
     fig.tight_layout()
-    fig.savefig(DOCS / "scenarios_town_a.png", dpi=100)
-    plt.close(fig)
-
-
-def weather_frames(world):
-    fig, axes = plt.subplots(1, 3, figsize=(12, 2.0))
-    for ax, name in zip(axes, WEATHERS):
-        ax.imshow(world.reset("town_b", "intersection_left", name).image)
-        ax.set_title(f"town_b / intersection_left / {name}", fontsize=9)
-        ax.axis("off")
-    fig.tight_layout()
-    fig.savefig(DOCS / "weathers_town_b.png", dpi=100)
+    fig.savefig(DOCS / out, dpi=100)
     plt.close(fig)
 
 
@@ -70,8 +61,10 @@ def town_map(name):
 
 if __name__ == "__main__":
     w = World()
-    scenario_frames(w)
-    weather_frames(w)
+    frame_grid(w, [("town_a", s, "clear_noon") for s in SCENARIOS], 2, 3, (12, 3.6),
+               "scenarios_town_a.png")
+    frame_grid(w, [("town_b", "intersection_left", x) for x in WEATHERS], 1, 3, (12, 2.0),
+               "weathers_town_b.png")
     for t in TOWNS:
         town_map(t)
     w.close()

@@ -50,6 +50,8 @@ def sky(w: Weather, height: int, width: int) -> np.ndarray:
 
 def apply_effects(img: np.ndarray, w: Weather, rng: np.random.Generator) -> np.ndarray:
     """Colour grading and, for rain, streaks and a wet blur. img: H x W x 3 uint8."""
+    if w.saturation == 1.0 and w.tint == (1.0, 1.0, 1.0) and not w.rain:
+        return img                     # clear weather: nothing to grade (and bit-identical)
     out = img.astype(np.float32)
     if w.saturation != 1.0:
         grey = out.mean(axis=2, keepdims=True)
