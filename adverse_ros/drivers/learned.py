@@ -28,6 +28,8 @@ def prepare_image(image: np.ndarray) -> np.ndarray:
 
 def to_tensor(images: np.ndarray) -> torch.Tensor:
     """B x 88 x 200 x 3 uint8 -> B x 3 x 88 x 200 float [0, 1], channels_last memory."""
+    # Frames decoded from ROS messages are read-only views; torch wants writable memory.
+    images = np.require(images, requirements="W")
     return torch.from_numpy(images).permute(0, 3, 1, 2).float().div_(255.0)
 
 
