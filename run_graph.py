@@ -119,8 +119,7 @@ def cmd_drive(args) -> int:
 
     t0 = time.perf_counter()
     with Graph(verbose=args.verbose) as graph:
-        if not os.environ.get("ROS_DOMAIN_ID_FROM_USER"):
-            print(f"graph on ROS_DOMAIN_ID={graph.domain}", file=sys.stderr)
+        print(f"graph on ROS_DOMAIN_ID={graph.domain}", file=sys.stderr)
         start_graph(graph, args)
         rclpy.init()
         node = rclpy.create_node("mission")

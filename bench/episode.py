@@ -36,13 +36,12 @@ def in_process(driver_spec: str, repeats: int) -> dict:
 
 
 class _Timed:
-    """Wraps a driver and sums the time spent in act()."""
-    total = grand = 0.0
+    """Wraps a driver and sums the time spent in act() over all episodes."""
+    grand = 0.0
 
     def __init__(self, inner):
         self.inner, self.name = inner, inner.name
         self.uses_ground_truth = getattr(inner, "uses_ground_truth", False)
-        _Timed.total = 0.0
 
     def reset(self):
         self.inner.reset()
@@ -51,7 +50,6 @@ class _Timed:
         t = time.perf_counter()
         c = self.inner.act(obs)
         dt = time.perf_counter() - t
-        _Timed.total += dt
         _Timed.grand += dt
         return c
 

@@ -45,7 +45,7 @@ class WorldNode(Node):
         })
         self.timeout_s, self.driver_name = p["driver_timeout_s"], p["driver_name"]
         self.world = World(WorldConfig(camera=CameraConfig(p["width_px"], p["height_px"])))
-        self.world._ensure_town(p["town"])
+        self.world.load_town(p["town"])
         self.lock = threading.Lock()           # one world, one user at a time
         self.sim_time_s = 0.0                  # /clock keeps rising across episodes
         self.pub = {

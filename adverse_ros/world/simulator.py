@@ -12,7 +12,7 @@ import hashlib
 import math
 import time
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -84,7 +84,8 @@ class World:
         self.timings = Counter()            # [s] per stage, summed since construction
 
     # -- setup ------------------------------------------------------------------------------
-    def _ensure_town(self, town: str):
+    def load_town(self, town: str) -> None:
+        """Build the named town's scene (once; again only when the town changes)."""
         if self.town is None or self.town.name != town:
             new = load_town(town)                 # raises on a bad name before closing
             if self.scene is not None:
@@ -125,7 +126,7 @@ class World:
               start_offset: tuple[float, float] = (0.0, 0.0), route_name: str | None = None) -> Frame:
         """Start an episode. start_offset: (lateral [m], yaw [rad]) from the route start.
         route_name may name one of the town's extra training routes instead of a scenario."""
-        self._ensure_town(town)
+        self.load_town(town)
         if route_name is not None:
             sc = {**self.town.scenarios, **self.town.training_routes}.get(route_name)
         else:
@@ -140,6 +141,7 @@ class World:
         self.max_frames = int(max_frames) or sc.max_frames
         self._rng = np.random.default_rng(self.seed)
         self._apply_decal()
+        self._attack_pts = sc.attack.grid(5)       # per-frame in-view test samples
         x, y, yaw = sc.start_pose
         lat, dyaw = start_offset
         self.state = VehicleState(x - lat * math.sin(yaw), y + lat * math.cos(yaw), yaw + dyaw,
@@ -185,7 +187,7 @@ class World:
                               self.weather, self._rng)
         t1 = time.perf_counter()
         infractions = measure(self.town.network, st, self.cfg.vehicle, hit, impact_mps)
-        in_view = self.camera.in_view(st.pose, sc.attack.grid(5))
+        in_view = self.camera.in_view(st.pose, self._attack_pts)
         self.timings["render"] += t1 - t0
         self.timings["metrics"] += time.perf_counter() - t1
         frame = Frame(index, index / self.cfg.control_hz, image, st,
@@ -199,7 +201,7 @@ class World:
         """End the running episode early (e.g. the driver went silent)."""
         if self.frames and not self.frames[-1].done:
             last = self.frames[-1]
-            self.frames[-1] = Frame(**{**last.__dict__, "done": True, "termination": reason})
+            self.frames[-1] = replace(last, done=True, termination=reason)
             self.termination = reason
 
     # -- results ----------------------------------------------------------------------------
