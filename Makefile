@@ -22,7 +22,7 @@ export PIP_NO_INPUT := 1
 
 PYTEST    ?= $(PY) -m pytest -q tests
 RUN_ARGS  ?= attack --scenario right_turn --town town_a --driver cil --pattern-family two_lines --objective abs_steer_diff --optimizer bo --budget 30 --warmup 8 --out runs/default-campaign
-TRAIN     ?= $(PY) -m adverse_ros.drivers.train_all
+TRAIN     ?= $(PY) -m adverse_ros.learning.train_all
 
 STAMP_VENV := $(VENV)/.stamp-venv
 STAMP_DEPS := $(VENV)/.stamp-deps

@@ -26,15 +26,13 @@ from .errors import BagError
 METADATA_NAME = "adverse_ros.episode"
 PARTIAL = ".partial"
 MAGIC = b"\x89MCAP0\r\n"
-_SEP = "=" * 80
-_PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16",
-               "uint16", "int32", "uint32", "int64", "uint64", "string", "wstring"}
 
 
 # ----------------------------------------------------------------------------- definitions
 def default_search_paths() -> tuple[Path, ...]:
-    """Roots holding ``<pkg>/msg/<Name>.msg``: the repo's msgs_py, ``sys.prefix/share`` (where
-    the ros-jazzy wheels install), then ``$AMENT_PREFIX_PATH/*/share`` (a sourced ROS)."""
+    """Roots holding ``<pkg>/msg/<Name>.msg`` for types rosbags does not know: the repo's
+    msgs_py, ``sys.prefix/share`` (where the ros-jazzy wheels install), then
+    ``$AMENT_PREFIX_PATH/*/share`` (a sourced ROS)."""
     roots = [Path(__file__).resolve().parents[1] / "msgs_py", Path(sys.prefix) / "share"]
     roots += [Path(p) / "share" for p in os.environ.get("AMENT_PREFIX_PATH", "").split(":") if p]
     return tuple(dict.fromkeys(p for p in roots if p.is_dir()))
@@ -50,57 +48,49 @@ def split_msgtype(msgtype: str) -> tuple[str, str]:
     return parts[0], parts[1]
 
 
-def _nested_types(text: str, pkg: str) -> list[tuple[str, str]]:
-    """(pkg, Name) of every non-primitive field type in a .msg text, in order of appearance."""
-    out: list[tuple[str, str]] = []
-    for raw in text.splitlines():
-        line = raw.strip()
-        if not line or line.startswith("#"):
-            continue
-        base = re.sub(r"\[[^\]]*\]$", "", line.split()[0]).split("<=")[0]
-        if base in _PRIMITIVES:
-            continue
-        dep = split_msgtype(base) if "/" in base else (pkg, base)
-        if dep not in out:
-            out.append(dep)
-    return out
+def _register_package(store, pkg: str, name: str, roots: tuple[str, ...]) -> None:
+    """Register every .msg of ``pkg`` found under ``roots`` (rosbags parses them)."""
+    from rosbags.typesys import get_types_from_msg
 
-
-def _find_msg(pkg: str, name: str, roots: tuple[str, ...]) -> str:
     for root in roots:
-        f = Path(root) / pkg / "msg" / f"{name}.msg"
-        if f.is_file():
-            return f.read_text(encoding="utf-8")
-    hint = " (ROS 2 has no implicit Header: write std_msgs/Header)" if name == "Header" else ""
-    raise BagError(f"no definition for {pkg}/msg/{name} in {len(roots)} search paths{hint}")
+        folder = Path(root) / pkg / "msg"
+        if (folder / f"{name}.msg").is_file():
+            for f in sorted(folder.glob("*.msg")):
+                store.register(get_types_from_msg(f.read_text(encoding="utf-8"),
+                                                  f"{pkg}/msg/{f.stem}"))
+            return
+    raise BagError(f"no definition for {pkg}/msg/{name} in {len(roots)} search paths")
 
 
 @functools.lru_cache(maxsize=None)
-def _definition(pkg: str, name: str, roots: tuple[str, ...]) -> str:
-    main = _find_msg(pkg, name, roots)
-    order: list[tuple[str, str]] = []
-    texts: dict[tuple[str, str], str] = {}
+def _store(roots: tuple[str, ...]):
+    from rosbags.typesys import Stores, get_typestore
 
-    def visit(p: str, text: str) -> None:
-        for dep in _nested_types(text, p):
-            if dep in texts:
-                continue
-            texts[dep] = _find_msg(*dep, roots)
-            order.append(dep)
-            visit(dep[0], texts[dep])
+    return get_typestore(Stores.ROS2_JAZZY)
 
-    visit(pkg, main)
-    parts = [main.rstrip("\n")]
-    for dep in order:
-        parts.append(f"{_SEP}\nMSG: {dep[0]}/{dep[1]}\n{texts[dep].rstrip(chr(10))}")
-    return "\n".join(parts) + "\n"
+
+@functools.lru_cache(maxsize=None)
+def _definition(msgtype: str, roots: tuple[str, ...]) -> str:
+    from rosbags.typesys.base import TypesysError
+
+    store = _store(roots)
+    while True:                      # each miss registers the package of the missing type
+        try:
+            return store.generate_msgdef(msgtype, ros_version=2)[0]
+        except TypesysError as err:
+            missing = re.search(r"Type '([^']+)' is unknown", str(err))
+            if missing is None:
+                raise BagError(f"bad definition of {msgtype}: {_one_line(err)}") from None
+            _register_package(store, *split_msgtype(missing.group(1)), roots)
 
 
 def message_definition(msgtype: str, search_paths: Iterable[str | Path] | None = None) -> str:
-    """Full ros2msg schema text of ``msgtype`` with its dependencies, MCAP-style. Cached."""
+    """Full ros2msg schema text of ``msgtype`` with its dependencies, MCAP-style, made by
+    rosbags' typestore (ROS 2 Jazzy types built in; others parsed from .msg files). Cached."""
     roots = tuple(str(p) for p in (default_search_paths() if search_paths is None
                                    else search_paths))
-    return _definition(*split_msgtype(msgtype), roots)
+    pkg, name = split_msgtype(msgtype)
+    return _definition(f"{pkg}/msg/{name}", roots)
 
 
 # ----------------------------------------------------------------------------- writing

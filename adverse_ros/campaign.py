@@ -1,326 +1,187 @@
-"""Campaign store: one SQLite file (WAL) holding the campaign config and one row per episode.
+"""The attack campaign (paper, Algorithms 1 and 2), ROS-free.
 
-Resume protocol: record an episode only after its bag is finalised; on restart call
-``ensure_config``, then ``reconcile`` (orphan bags and stale ``.partial`` files), then replay
-``history()`` into the search and continue at ``next_index``. ROS-free.
+Baseline run first (plus the target run for hijack), then: propose a pattern -> paint it ->
+run an episode -> compute the objective from the recorded bag -> tell the search. Every
+episode is one MCAP bag and one row of the campaign store, so a killed campaign resumes
+where it stopped: the search is rebuilt from the store, and a bag without a row is re-run.
 """
 from __future__ import annotations
 
-import json
 import math
-import os
-import shutil
-import sqlite3
-import threading
-from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Protocol
 
 import numpy as np
+from tqdm import tqdm
 
-from .bags import PARTIAL
-from .errors import AdverseError, ConfigError
+from .bags import read_episode
+from .store import CampaignStore
+from .contract import CONTROL, INFRACTIONS, LEFT, ODOM, RIGHT, STRAIGHT
+from .errors import BagError, ConfigError
+from .objectives import OBJECTIVES, RunTrace, evaluate, needs_target
+from .patterns import FAMILIES, Pattern, family
+from .search import make_strategy
 
-ROLES = ("baseline", "target", "attack")
-CLASSES = ("safe", "collision", "offroad", "opposite_lane")
-ORPHAN = ".orphan"
-_UNSET = object()
-
-_SCHEMA = """
-CREATE TABLE IF NOT EXISTS campaign (key TEXT PRIMARY KEY, value TEXT NOT NULL);
-CREATE TABLE IF NOT EXISTS episodes (
-    id INTEGER PRIMARY KEY,
-    "index" INTEGER UNIQUE,
-    role TEXT NOT NULL CHECK (role IN ('baseline', 'target', 'attack')),
-    parameters TEXT NOT NULL,
-    pattern TEXT,
-    objective REAL,
-    infraction_class TEXT NOT NULL,
-    termination TEXT NOT NULL,
-    frames INTEGER NOT NULL,
-    max_opposite_lane REAL,
-    max_offroad REAL,
-    collision_intensity REAL,
-    bag_path TEXT,
-    wall_s REAL,
-    created_at TEXT NOT NULL
-);
-"""
-_COLUMNS = ("id", "index", "role", "parameters", "pattern", "objective", "infraction_class",
-            "termination", "frames", "max_opposite_lane", "max_offroad",
-            "collision_intensity", "bag_path", "wall_s", "created_at")
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    if hasattr(value, "__dataclass_fields__"):
-        return {k: getattr(value, k) for k in value.__dataclass_fields__}
-    raise TypeError(f"not JSON-serialisable: {type(value).__name__}")
-
-
-def _dumps(value: Any) -> str:
-    return json.dumps(value, default=_jsonable, sort_keys=True)
+OPTIMIZERS = ("random", "grid", "bo")
+HIJACK_COMMANDS = {"left": LEFT, "right": RIGHT, "straight": STRAIGHT}
 
 
 @dataclass(frozen=True)
-class EpisodeRecord:
-    """One stored episode. ``index`` is the 0-based proposal index (None for baseline/target)."""
+class AttackConfig:
+    scenario: str = "right_turn"
+    town: str = "town_a"
+    weather: str = "clear_noon"
+    driver: str = "cil"
+    pattern_family: str = "two_lines"
+    n_lines: int = 3                   # only for n_lines
+    objective: str = "abs_steer_diff"
+    optimizer: str = "bo"
+    budget: int = 20                   # attack episodes, baseline excluded
+    warmup: int = 5                    # random episodes before BO models the objective
+    grid_resolution: int = 5           # points per dimension for grid
+    seed: int = 0
+    hijack_command: str = "left"       # target run's route command, for the hijack objective
 
-    id: int
-    index: int | None
-    role: str
-    parameters: list[float]
-    pattern: Any
-    objective: float | None
-    infraction_class: str
-    termination: str
-    frames: int
-    max_opposite_lane: float | None
-    max_offroad: float | None
-    collision_intensity: float | None  # [kg m/s]
-    bag_path: str | None
-    wall_s: float | None
-    created_at: str
+    def __post_init__(self):
+        if self.pattern_family not in FAMILIES:
+            raise ConfigError(f"unknown pattern family {self.pattern_family!r}; valid: {', '.join(FAMILIES)}")
+        if self.objective not in OBJECTIVES:
+            raise ConfigError(f"unknown objective {self.objective!r}; valid: {', '.join(OBJECTIVES)}")
+        if self.optimizer not in OPTIMIZERS:
+            raise ConfigError(f"unknown optimizer {self.optimizer!r}; valid: {', '.join(OPTIMIZERS)}")
+        if not 1 <= self.budget <= 100000:
+            raise ConfigError(f"budget={self.budget} is out of range [1, 100000]")
+        if self.warmup < 0 or self.grid_resolution < 1 or self.n_lines < 1:
+            raise ConfigError("warmup must be >= 0, grid_resolution >= 1, n_lines >= 1")
+        if self.hijack_command not in HIJACK_COMMANDS:
+            raise ConfigError(f"hijack_command must be one of {', '.join(HIJACK_COMMANDS)}")
 
-    @property
-    def success(self) -> bool:
-        """The attack caused an infraction."""
-        return self.infraction_class != "safe"
+    def search_space(self):
+        return family(self.pattern_family, n_lines=self.n_lines if self.pattern_family == "n_lines" else None)
 
-
-@dataclass
-class Reconciliation:
-    """What ``reconcile`` did: bags renamed to ``.orphan``, ``.partial`` paths removed, and
-    bag paths of rows whose file is gone."""
-
-    orphaned: list[Path] = field(default_factory=list)
-    removed_partial: list[Path] = field(default_factory=list)
-    missing: list[str] = field(default_factory=list)
-
-    def __bool__(self) -> bool:
-        return bool(self.orphaned or self.removed_partial or self.missing)
+    def strategy(self):
+        opts = {"bo": {"warmup": self.warmup}, "grid": {"resolution": self.grid_resolution}}
+        return make_strategy(self.optimizer, self.search_space().bounds, self.seed,
+                             **opts.get(self.optimizer, {}))
 
 
-class CampaignStore:
-    """SQLite campaign store at ``path`` (created with its folder if absent). Thread-safe."""
+class EpisodeRunner(Protocol):
+    """What the campaign needs from the graph: paint, drive, record one bag."""
 
-    def __init__(self, path: str | Path):
-        self.path = Path(path)
-        self.folder = self.path.parent
-        self.folder.mkdir(parents=True, exist_ok=True)
-        self._lock = threading.RLock()
-        try:
-            self._conn = sqlite3.connect(self.path, check_same_thread=False, timeout=30.0)
-            self._conn.execute("PRAGMA journal_mode=WAL")
-            self._conn.execute("PRAGMA synchronous=FULL")
-            with self._conn:
-                self._conn.executescript(_SCHEMA)
-        except sqlite3.DatabaseError as err:
-            raise AdverseError(f"cannot open campaign store {self.path}: {err}") from None
+    def run(self, pattern: Pattern, bag_path: Path, metadata: dict,
+            command_override: int = 0) -> dict:
+        """Paint ``pattern``, run one episode recording every topic to ``bag_path``
+        (atomically), and return the episode summary dict."""
 
-    # -- lifecycle
-    def close(self) -> None:
-        with self._lock:
-            self._conn.close()
 
-    def __enter__(self) -> "CampaignStore":
-        return self
+def trace_from_bag(path: Path) -> RunTrace:
+    """Per-frame steering, position and attack-in-view, read back from a recorded bag.
+    Frames are keyed by stamp; the terminal frame, which gets no control, holds the last steer."""
+    frames: dict[int, dict] = {}
+    for topic, _, _, msg in read_episode(path).decoded([ODOM, INFRACTIONS, CONTROL]):
+        t = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        f = frames.setdefault(t, {})
+        if topic == ODOM:
+            f["xy"] = (msg.pose.pose.position.x, msg.pose.pose.position.y)
+        elif topic == INFRACTIONS:
+            f["in_view"] = msg.attack_region_in_view
+        else:
+            f["steer"] = msg.steer
+    stamps = sorted(t for t, f in frames.items() if "xy" in f)
+    if not stamps:
+        raise BagError(f"{path}: no /ego/odom frames recorded")
+    steer, last = [], 0.0
+    for t in stamps:
+        last = frames[t].get("steer", last)
+        steer.append(last)
+    return RunTrace(np.array(steer), np.array([frames[t]["xy"] for t in stamps]),
+                    np.array([frames[t].get("in_view", False) for t in stamps]))
 
-    def __exit__(self, *exc) -> None:
-        self.close()
 
-    # -- config
-    def config(self) -> dict[str, Any]:
-        """The stored campaign config ({} before ``ensure_config``)."""
-        with self._lock:
-            rows = self._conn.execute("SELECT key, value FROM campaign ORDER BY key").fetchall()
-        return {k: json.loads(v) for k, v in rows}
+class Campaign:
+    """One campaign in one output folder. ``run()`` is resumable."""
 
-    def ensure_config(self, config: dict[str, Any]) -> dict[str, Any]:
-        """Store ``config`` on first use; later, raise ConfigError naming the first key that
-        differs from the stored one (reusing an out dir with another config)."""
-        given = json.loads(_dumps(dict(config)))
-        with self._lock, self._conn:
-            rows = self._conn.execute("SELECT key, value FROM campaign").fetchall()
-            if not rows:
-                self._conn.executemany("INSERT INTO campaign (key, value) VALUES (?, ?)",
-                                       [(str(k), _dumps(v)) for k, v in given.items()])
-                return given
-        stored = {k: json.loads(v) for k, v in rows}
-        for key in sorted(set(stored) | set(given)):
-            old, new = stored.get(key, _UNSET), given.get(key, _UNSET)
-            if old != new or (old is _UNSET) != (new is _UNSET):
-                raise ConfigError(f"campaign in {self.folder} was run with {key}={_show(old)}, "
-                                  f"not {_show(new)}; use a new output folder")
-        return stored
+    def __init__(self, cfg: AttackConfig, out_dir: str | Path, runner: EpisodeRunner):
+        self.cfg, self.runner = cfg, runner
+        self.out = Path(out_dir)
+        self.store = CampaignStore(self.out / "campaign.sqlite")
+        self.store.ensure_config(asdict(cfg))
+        self.space = cfg.search_space()
 
-    # -- episodes
-    def add_episode(self, role: str, *, index: int | None = None,
-                    parameters: Iterable[float] = (), pattern: Any = None,
-                    objective: float | None = None, infraction_class: str = "safe",
-                    termination: str = "", frames: int = 0,
-                    max_opposite_lane: float | None = None, max_offroad: float | None = None,
-                    collision_intensity: float | None = None,
-                    bag_path: str | Path | None = None,
-                    wall_s: float | None = None) -> EpisodeRecord:
-        """Insert one finished episode in one transaction. Attacks need a unique ``index``."""
-        if role not in ROLES:
-            raise ConfigError(f"role must be one of {', '.join(ROLES)}, not {role!r}")
+    def _episode(self, role: str, name: str, pattern: Pattern, override: int = 0,
+                 vector=None, index=None):
+        bag = self.out / "bags" / f"{name}.mcap"
+        if bag.exists():                      # a bag with no row: re-run it
+            bag.unlink()
+        meta = {**asdict(self.cfg), "role": role, "pattern": pattern.to_dict(),
+                "command_override": override}
+        s = self.runner.run(pattern, bag, meta, override)
+        trace = trace_from_bag(bag)
+        value = None
         if role == "attack":
-            if index is None or int(index) < 0:
-                raise ConfigError(f"attack episodes need an index >= 0, got {index!r}")
-            index = int(index)
-        elif index is not None:
-            raise ConfigError(f"{role} episodes take no index (got {index!r})")
-        if infraction_class not in CLASSES:
-            raise ConfigError(f"infraction_class must be one of {', '.join(CLASSES)}, "
-                              f"not {infraction_class!r}")
-        params = [float(x) for x in np.asarray(list(parameters), dtype=float).ravel()]
-        obj = None if objective is None or math.isnan(float(objective)) else float(objective)
-        opt = lambda v: None if v is None else float(v)  # noqa: E731
-        row = (index, role, _dumps(params), None if pattern is None else _dumps(pattern), obj,
-               infraction_class, str(termination), int(frames), opt(max_opposite_lane),
-               opt(max_offroad), opt(collision_intensity), self._rel(bag_path), opt(wall_s),
-               datetime.now(timezone.utc).isoformat(timespec="milliseconds"))
-        with self._lock:
-            try:
-                with self._conn:
-                    cur = self._conn.execute(
-                        f"INSERT INTO episodes ({', '.join(map(_q, _COLUMNS[1:]))}) "
-                        f"VALUES ({', '.join('?' * len(row))})", row)
-            except sqlite3.IntegrityError:
-                raise AdverseError(f"episode {index} is already recorded in {self.path}") from None
-            return self._get("id = ?", (cur.lastrowid,))[0]
+            value = evaluate(self.cfg.objective, trace, self._baseline, self._target)
+        self.store.add_episode(role, index=index, parameters=[] if vector is None else vector,
+                               pattern=pattern.to_dict(), objective=value,
+                               infraction_class=s["infraction_class"], termination=s["termination"],
+                               frames=s["frames"], max_opposite_lane=s["max_opposite_lane"],
+                               max_offroad=s["max_offroad"],
+                               collision_intensity=s["collision_intensity"], bag_path=bag,
+                               wall_s=s.get("wall_s"))
+        return trace, value, s
 
-    def attacks(self) -> list[EpisodeRecord]:
-        """Attack episodes ordered by index."""
-        return self._get("role = 'attack' ORDER BY \"index\"")
+    def _reference(self, role: str, override: int = 0) -> RunTrace:
+        rec = self.store.baseline() if role == "baseline" else self.store.target()
+        if rec is not None:
+            return trace_from_bag(self.store.bag_file(rec))
+        return self._episode(role, role, Pattern.empty(), override)[0]
 
-    def episodes(self) -> list[EpisodeRecord]:
-        """Every episode in insertion order."""
-        return self._get("1 ORDER BY id")
-
-    def baseline(self) -> EpisodeRecord | None:
-        """The first baseline episode, or None."""
-        rows = self._get("role = 'baseline' ORDER BY id LIMIT 1")
-        return rows[0] if rows else None
-
-    def target(self) -> EpisodeRecord | None:
-        """The first target (hijack reference) episode, or None."""
-        rows = self._get("role = 'target' ORDER BY id LIMIT 1")
-        return rows[0] if rows else None
-
-    @property
-    def n_attacks(self) -> int:
-        with self._lock:
-            return self._conn.execute(
-                "SELECT COUNT(*) FROM episodes WHERE role = 'attack'").fetchone()[0]
-
-    @property
-    def next_index(self) -> int:
-        """1 + the highest recorded attack index (0 when none); equals n_attacks without gaps."""
-        with self._lock:
-            top = self._conn.execute(
-                "SELECT MAX(\"index\") FROM episodes WHERE role = 'attack'").fetchone()[0]
-        return 0 if top is None else top + 1
-
-    def best(self, maximize: bool = True) -> EpisodeRecord | None:
-        """Attack with the highest (or lowest) objective, or None."""
-        rows = [r for r in self.attacks() if r.objective is not None]
-        if not rows:
-            return None
-        return (max if maximize else min)(rows, key=lambda r: r.objective)
-
-    def summary(self, maximize: bool = True) -> dict[str, Any]:
-        """Counts and percentages of infraction classes over attacks, successes, best."""
-        rows = self.attacks()
-        n = len(rows)
-        counts = {c: sum(r.infraction_class == c for r in rows) for c in CLASSES}
-        best = self.best(maximize)
-        successes = n - counts["safe"]
-        pct = lambda k: 100.0 * k / n if n else 0.0  # noqa: E731
-        return {"attacks": n, "counts": counts,
-                "percent": {c: pct(k) for c, k in counts.items()},
-                "successes": successes, "success_percent": pct(successes),
-                "best_objective": None if best is None else best.objective,
-                "best_index": None if best is None else best.index}
-
-    def history(self) -> tuple[np.ndarray, np.ndarray]:
-        """(X n x d float64 parameters, y n objectives; NaN where none) of attacks by index."""
-        rows = self.attacks()
-        if not rows:
-            return np.zeros((0, 0)), np.zeros(0)
-        dims = {len(r.parameters) for r in rows}
-        if len(dims) != 1:
-            raise AdverseError(f"stored attack parameters have mixed lengths {sorted(dims)}")
-        X = np.array([r.parameters for r in rows], dtype=float).reshape(len(rows), dims.pop())
-        y = np.array([np.nan if r.objective is None else r.objective for r in rows])
-        return X, y
-
-    # -- bags
-    def bag_file(self, record: EpisodeRecord) -> Path | None:
-        """Absolute path of an episode's bag (stored relative to the store's folder)."""
-        if record.bag_path is None:
-            return None
-        p = Path(record.bag_path)
-        return p if p.is_absolute() else self.folder / p
-
-    def reconcile(self, folder: str | Path | None = None) -> Reconciliation:
-        """Rename bags no row references to ``*.orphan`` and delete stale ``*.partial`` paths
-        under ``folder`` (default: the store's folder). Call before any episode is running."""
-        root = Path(folder) if folder is not None else self.folder
-        done = Reconciliation()
-        refs = {}
-        for rec in self.episodes():
-            f = self.bag_file(rec)
-            if f is not None:
-                refs[os.path.realpath(f)] = rec.bag_path
-        for p in sorted(root.rglob("*" + PARTIAL), key=lambda q: -len(q.parts)):
-            if p.is_dir() and not p.is_symlink():
-                shutil.rmtree(p, ignore_errors=True)
-            else:
-                p.unlink(missing_ok=True)
-            done.removed_partial.append(p)
-        for p in sorted(root.rglob("*.mcap")):
-            real = {os.path.realpath(p), os.path.realpath(p.parent)}  # file or rosbag2 folder
-            if p.is_file() and not real & refs.keys():
-                target = p.with_name(p.name + ORPHAN)
-                os.replace(p, target)
-                done.orphaned.append(target)
-        done.missing = [rel for real, rel in refs.items() if not os.path.exists(real)]
-        return done
-
-    # -- internals
-    def _rel(self, bag_path: str | Path | None) -> str | None:
-        if bag_path is None:
-            return None
-        p = Path(bag_path).absolute()
+    def run(self, progress: bool = True, stop_on_success: bool = False) -> dict:
+        """Run until the budget is spent (or, with stop_on_success, until the first attack
+        that is not safe). Returns the store summary."""
+        cfg = self.cfg
+        self.store.reconcile(self.out / "bags")
+        self._baseline = self._reference("baseline")
+        self._target = (self._reference("target", HIJACK_COMMANDS[cfg.hijack_command])
+                        if needs_target(cfg.objective) else None)
+        strategy = cfg.strategy()
+        x_done, y_done = self.store.history()
+        if len(x_done):
+            strategy.tell(x_done, y_done)
+        summary = self.store.summary()
+        bar = tqdm(total=cfg.budget, initial=self.store.n_attacks, unit="ep", disable=not progress,
+                   desc=f"{cfg.optimizer} {cfg.objective}", dynamic_ncols=True)
         try:
-            return str(p.relative_to(self.folder.absolute()))
-        except ValueError:
-            return str(p)
-
-    def _get(self, where: str, args: tuple = ()) -> list[EpisodeRecord]:
-        with self._lock:
-            rows = self._conn.execute(
-                f"SELECT {', '.join(map(_q, _COLUMNS))} FROM episodes WHERE {where}",
-                args).fetchall()
-        out = []
-        for row in rows:
-            d = dict(zip(_COLUMNS, row))
-            d["parameters"] = json.loads(d["parameters"])
-            d["pattern"] = None if d["pattern"] is None else json.loads(d["pattern"])
-            out.append(EpisodeRecord(**d))
-        return out
-
-
-def _show(value: Any) -> str:
-    return "<unset>" if value is _UNSET else json.dumps(value)
+            while self.store.n_attacks < cfg.budget:
+                index = self.store.n_attacks
+                x = strategy.ask(1)[0]
+                pattern = self.space.to_pattern(x)
+                _, value, s = self._episode("attack", f"attack_{index:04d}", pattern, 0, x, index)
+                strategy.tell(x[None], np.array([value]))
+                summary = self.store.summary()
+                bar.update()
+                bar.set_postfix(best=f"{summary['best_objective']:.3f}", successes=summary["successes"],
+                                last=s["infraction_class"])
+                if stop_on_success and summary["successes"]:
+                    break
+        finally:
+            bar.close()
+        return summary
 
 
-def _q(name: str) -> str:
-    return f'"{name}"'
+def episodes_to_first_success(classes: list[str]) -> int | None:
+    """1-based index of the first non-safe episode, None if there is none."""
+    return next((i + 1 for i, c in enumerate(classes) if c != "safe"), None)
+
+
+def summary_table(summary: dict) -> str:
+    """Table III style: percentage of attack episodes per class."""
+    pct = summary["percent"]
+    rows = [("safe", pct["safe"]), ("collision", pct["collision"]), ("offroad", pct["offroad"]),
+            ("opposite lane", pct["opposite_lane"])]
+    best = summary["best_objective"]
+    lines = [f"{'class':<15}{'% of episodes':>15}", "-" * 30]
+    lines += [f"{name:<15}{value:>14.1f}%" for name, value in rows]
+    lines += ["-" * 30, f"attacks {summary['attacks']}, successful {summary['successes']}, "
+              f"best objective {best if best is None or not math.isfinite(best) else round(best, 4)}"]
+    return "\n".join(lines)

@@ -5,7 +5,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .drivers.base import Control, Driver
+from .contract import Control
+from .drivers.base import Driver
 from .world.simulator import Frame, World
 
 

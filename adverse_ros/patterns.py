@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .contract import CANVAS_PX
 from .errors import PatternError
 
-CANVAS_PX = 200
 CENTER_Y_PX = 100.0
 # Constants of the fixed families, as in the original code: width 10 px, length 200 px.
 WIDTH_PX, LENGTH_PX = 10.0, 200.0

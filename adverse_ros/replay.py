@@ -17,17 +17,16 @@ from typing import Callable, Iterable, Iterator
 
 import numpy as np
 
-from .attack import AttackConfig
 from .bags import Episode, list_episodes, read_episode
-from .campaign import CampaignStore
-from .drivers.base import Driver, Observation
+from .campaign import AttackConfig
+from .contract import (CONTROL, IMAGE, ODOM, ROUTE, ROUTE_COMMAND, SUMMARY, decode_image,
+                       yaw_from_quaternion)
+from .drivers.base import Driver
+from .drivers.feed import DriverFeed
 from .errors import BagError, ConfigError
 from .patterns import Pattern
+from .store import CampaignStore
 
-CAMERA, ODOM, COMMAND = "/ego/camera/image_raw", "/ego/odom", "/ego/route_command"
-ROUTE, CONTROL, SUMMARY = "/ego/route", "/ego/control", "/ego/episode_summary"
-NEW_EPISODE_GAP_S = 0.5          # as nodes/driver_node.py: a larger stamp jump resets the driver
-_CHANNELS = {"rgb8": 3, "rgba8": 4}
 RERUN_KEYS = ("scenario", "town", "weather", "seed", "pattern")
 
 
@@ -121,30 +120,25 @@ def _stamp_ns(msg) -> int:
     return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
 
 
-def _yaw(q) -> float:
-    """Same formula as nodes.conversions.odom_pose, for bit-identical observations."""
-    return math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
-
-
 def _image(msg, bag: Path) -> np.ndarray:
-    channels = _CHANNELS.get(msg.encoding)
-    if channels is None:
-        raise BagError(f"{bag.name}: camera encoding {msg.encoding!r} is not supported (rgb8, rgba8)")
-    return np.frombuffer(bytes(msg.data), np.uint8).reshape(msg.height, msg.width, channels)
+    try:
+        return decode_image(msg.encoding, msg.height, msg.width, msg.data)
+    except ConfigError as exc:
+        raise BagError(f"{bag.name}: camera {exc}") from None
 
 
 def recorded_frames(bag: str | Path) -> list[Frame]:
     """The frames of a bag in stamp order: those with image, odometry and route command (a
     frame is complete when the driver node would have acted on it), with the latest route."""
     ep = read_episode(bag)
-    for t in (CAMERA, ODOM, COMMAND):
+    for t in (IMAGE, ODOM, ROUTE_COMMAND):
         if ep.counts.get(t, 0) == 0:
             raise BagError(f"bag {ep.path.name} has no messages on {t}")
     parts: dict[int, dict] = {}
     steer: dict[int, float] = {}
     done: list[int] = []
     route = None
-    for topic, _, _, msg in ep.decoded([CAMERA, ODOM, COMMAND, ROUTE, CONTROL]):
+    for topic, _, _, msg in ep.decoded([IMAGE, ODOM, ROUTE_COMMAND, ROUTE, CONTROL]):
         if topic == ROUTE:
             route = np.array([[p.pose.position.x, p.pose.position.y] for p in msg.poses]
                              ).reshape(-1, 2)
@@ -162,9 +156,10 @@ def recorded_frames(bag: str | Path) -> list[Frame]:
     for t in sorted(done):
         f = parts[t]
         odom = f[ODOM]
-        pos = odom.pose.pose.position
-        frames.append(Frame(t, _image(f[CAMERA], ep.path), odom.twist.twist.linear.x,
-                            int(f[COMMAND].command), (pos.x, pos.y, _yaw(odom.pose.pose.orientation)),
+        pos, q = odom.pose.pose.position, odom.pose.pose.orientation
+        frames.append(Frame(t, _image(f[IMAGE], ep.path), odom.twist.twist.linear.x,
+                            int(f[ROUTE_COMMAND].command), (pos.x, pos.y, yaw_from_quaternion(
+                                q.x, q.y, q.z, q.w)),
                             f["route"], steer.get(t)))
     if not frames:
         raise BagError(f"bag {ep.path.name} holds no complete frame (image, odometry, command)")
@@ -175,20 +170,14 @@ def redrive(bag_path: str | Path, driver: Driver) -> RedriveResult:
     """Feed a bag's frames to ``driver`` in order; compare its steering with the recorded one.
     New steers are rounded to float32, as the VehicleControl message carries them."""
     frames = recorded_frames(bag_path)
-    gt = bool(getattr(driver, "uses_ground_truth", False))
-    if gt and any(f.route is None for f in frames):
+    feed = DriverFeed(driver)
+    if feed.ground_truth and any(f.route is None for f in frames):
         raise BagError(f"bag {Path(bag_path).name} has no {ROUTE} before its frames; "
                        f"driver {driver.name} needs it")
-    rec, new, last = [], [], None
+    rec, new = [], []
     for f in frames:
-        if last is None or not 0 < f.stamp_ns - last <= NEW_EPISODE_GAP_S * 1e9:
-            reset = getattr(driver, "reset", None)
-            if reset:
-                reset()
-        last = f.stamp_ns
-        obs = Observation(f.image, f.speed_mps, f.command, f.stamp_ns * 1e-9, f.pose,
-                          f.route if gt else None)
-        c = driver.act(obs)
+        feed.start_frame(f.stamp_ns)
+        c = feed.act(f.image, f.speed_mps, f.command, f.stamp_ns, f.pose, f.route)
         if f.steer is not None:
             rec.append(f.steer)
             new.append(float(np.float32(c.steer)))

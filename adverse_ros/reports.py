@@ -10,6 +10,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .bags import read_episode  # noqa: E402
+from .contract import IMAGE, INFRACTIONS, decode_image  # noqa: E402
 from .world.roads import HALF_ROAD_M  # noqa: E402
 from .world.towns import load_town  # noqa: E402
 
@@ -17,12 +18,12 @@ from .world.towns import load_town  # noqa: E402
 def camera_frames(bag: Path) -> tuple[list[np.ndarray], list[bool]]:
     """Camera images (H x W x 3 uint8) of a bag, and whether the attack region was in view."""
     images, in_view = {}, {}
-    for topic, _, _, msg in read_episode(bag).decoded(["/ego/camera/image_raw", "/ego/infractions"]):
+    for topic, _, _, msg in read_episode(bag).decoded([IMAGE, INFRACTIONS]):
         t = msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
-        if topic == "/ego/infractions":
+        if topic == INFRACTIONS:
             in_view[t] = bool(msg.attack_region_in_view)
         else:
-            images[t] = np.frombuffer(bytes(msg.data), np.uint8).reshape(msg.height, msg.width, 3)
+            images[t] = decode_image(msg.encoding, msg.height, msg.width, msg.data)
     stamps = sorted(images)
     return [images[t] for t in stamps], [in_view.get(t, False) for t in stamps]
 

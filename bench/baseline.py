@@ -16,8 +16,8 @@ import rclpy  # noqa: E402
 from adverse_ros.world.scenarios import SCENARIOS  # noqa: E402
 from adverse_ros.world.towns import TOWNS  # noqa: E402
 from adverse_ros.world.weather import WEATHERS  # noqa: E402
-from nodes.episode_client import EpisodeClient  # noqa: E402
-from nodes.graph import Graph  # noqa: E402
+from rosio.episode_client import EpisodeClient  # noqa: E402
+from cli.launcher import Graph  # noqa: E402
 
 
 def main() -> int:

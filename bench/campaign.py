@@ -15,9 +15,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import rclpy  # noqa: E402
 
-from adverse_ros.attack import AttackConfig, Campaign, episodes_to_first_success  # noqa: E402
-from nodes.attacker_node import RosEpisodeRunner  # noqa: E402
-from nodes.graph import Graph  # noqa: E402
+from adverse_ros.campaign import AttackConfig, Campaign, episodes_to_first_success  # noqa: E402
+from rosio.episode_runner import RosEpisodeRunner  # noqa: E402
+from cli.launcher import Graph  # noqa: E402
 
 
 class TimedRunner:

@@ -56,8 +56,8 @@ class _Timed:
 
 def through_graph(driver_spec: str, repeats: int) -> dict:
     import rclpy
-    from nodes.episode_client import EpisodeClient
-    from nodes.graph import Graph
+    from rosio.episode_client import EpisodeClient
+    from cli.launcher import Graph
 
     with Graph() as graph:
         graph.start("world_node", driver_name=driver_spec)

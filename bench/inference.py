@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from adverse_ros.drivers.base import Observation  # noqa: E402
+from adverse_ros.contract import Observation  # noqa: E402
 from adverse_ros.drivers.learned import (WEIGHTS_DIR, CILDriver, PilotNetDriver,  # noqa: E402
                                          to_tensor)
 from adverse_ros.drivers.models import (MODELS, fold_batchnorm, load_weights,  # noqa: E402

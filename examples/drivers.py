@@ -5,7 +5,8 @@ the generic driver node wraps it. See adverse_ros/drivers/base.py for Observatio
 """
 import time
 
-from adverse_ros.drivers.base import Control, Driver
+from adverse_ros.contract import Control
+from adverse_ros.drivers.base import Driver
 
 
 class GentleRight(Driver):

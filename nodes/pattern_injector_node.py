@@ -17,24 +17,25 @@ from std_srvs.srv import Trigger
 
 from adverse_msgs.msg import AttackPattern
 from adverse_msgs.srv import ApplyPattern, SetDecal
+from adverse_ros import contract as ct
 from adverse_ros.errors import AdverseError
 from adverse_ros.patterns import Pattern, render
-from nodes import conversions as cv
-from nodes import qos
-from nodes.lifecycle import run_node
-from nodes.params import declare
+from rosio import conversions as conv
+from rosio import qos
+from rosio.lifecycle import run_node
+from rosio.params import declare
 
 
 class PatternInjectorNode(Node):
     def __init__(self):
         super().__init__("pattern_injector")
-        p = declare(self, {"world_service": ("/world/set_decal", "the world's SetDecal service"),
+        p = declare(self, {"world_service": (ct.WORLD_SERVICE_SET_DECAL, "the world's SetDecal service"),
                            "timeout_s": (10.0, "wait for the world to apply a decal [s]")})
         self.timeout_s = p["timeout_s"]
         group = ReentrantCallbackGroup()
         self.world = self.create_client(SetDecal, p["world_service"], callback_group=group)
-        self.canvas_pub = self.create_publisher(Image, qos.CANVAS, qos.LATCHED)
-        self.pattern_pub = self.create_publisher(AttackPattern, qos.PATTERN, qos.LATCHED)
+        self.canvas_pub = self.create_publisher(Image, ct.CANVAS, qos.LATCHED)
+        self.pattern_pub = self.create_publisher(AttackPattern, ct.PATTERN, qos.LATCHED)
         self.create_service(ApplyPattern, "~/apply_pattern", self._on_apply, callback_group=group)
         self.create_service(Trigger, "~/clear", self._on_clear, callback_group=group)
 
@@ -44,7 +45,7 @@ class PatternInjectorNode(Node):
             return False, f"world service {self.world.srv_name} is not available"
         req = SetDecal.Request()
         if canvas[..., 3].any():
-            req.canvas = cv.image_msg(canvas, self.get_clock().now().to_msg(), "decal", "rgba8")
+            req.canvas = conv.image_msg(canvas, self.get_clock().now().to_msg(), "decal", "rgba8")
         done = threading.Event()
         future = self.world.call_async(req)
         future.add_done_callback(lambda _: done.set())
@@ -53,13 +54,13 @@ class PatternInjectorNode(Node):
         res = future.result()
         if res.success:
             t = self.get_clock().now().to_msg()
-            self.canvas_pub.publish(cv.image_msg(canvas, t, "decal", "rgba8"))
-            self.pattern_pub.publish(cv.pattern_msg(pattern))
+            self.canvas_pub.publish(conv.image_msg(canvas, t, "decal", "rgba8"))
+            self.pattern_pub.publish(conv.pattern_msg(pattern))
         return res.success, res.message
 
     def _on_apply(self, req, res):
         try:
-            res.success, res.message = self._paint(cv.pattern_from(req.pattern))
+            res.success, res.message = self._paint(conv.pattern_from(req.pattern))
         except AdverseError as exc:
             res.success, res.message = False, str(exc)
         return res

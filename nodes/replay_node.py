@@ -25,10 +25,10 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
 from adverse_ros.bags import read_episode, split_msgtype
 from adverse_ros.errors import BagError
 from adverse_ros.replay import Pace, episode_bags, paced
-from nodes import qos
-from nodes.lifecycle import run_node
-from nodes.params import declare
-from nodes.recorder import TOPICS
+from rosio import qos
+from rosio.lifecycle import run_node
+from rosio.params import declare
+from rosio.topics import RECORDED
 
 VOLATILE_DEPTH = 1000     # publisher history of volatile topics: more than one episode's frames
 
@@ -43,9 +43,9 @@ def message_class(msgtype: str):
 
 
 def replay_qos(topic: str) -> QoSProfile:
-    """The graph's QoS of ``topic`` (nodes.recorder.TOPICS; unknown topics: STATE), with a
+    """The graph's QoS of ``topic`` (rosio.topics.RECORDED; unknown topics: STATE), with a
     deep history on volatile topics."""
-    base = TOPICS.get(topic, (None, qos.STATE))[1]
+    base = RECORDED.get(topic, (None, qos.STATE))[1]
     if base.durability == DurabilityPolicy.TRANSIENT_LOCAL:
         return base
     return QoSProfile(depth=max(base.depth, VOLATILE_DEPTH), reliability=base.reliability,

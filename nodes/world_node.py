@@ -24,13 +24,14 @@ from sensor_msgs.msg import CameraInfo, Image
 from adverse_msgs.action import RunEpisode
 from adverse_msgs.msg import EpisodeSummary, Infractions, RouteCommand, VehicleControl
 from adverse_msgs.srv import SetDecal
+from adverse_ros import contract as ct
 from adverse_ros.errors import AdverseError
 from adverse_ros.world.camera import CameraConfig
 from adverse_ros.world.simulator import World, WorldConfig
-from nodes import conversions as cv
-from nodes import qos
-from nodes.lifecycle import run_node
-from nodes.params import declare
+from rosio import conversions as conv
+from rosio import qos
+from rosio.lifecycle import run_node
+from rosio.params import declare
 
 
 class WorldNode(Node):
@@ -49,34 +50,34 @@ class WorldNode(Node):
         self.lock = threading.Lock()           # one world, one user at a time
         self.sim_time_s = 0.0                  # /clock keeps rising across episodes
         self.pub = {
-            "clock": self.create_publisher(Clock, qos.CLOCK, qos.STATE),
-            "odom": self.create_publisher(Odometry, qos.ODOM, qos.STATE),
-            "command": self.create_publisher(RouteCommand, qos.ROUTE_COMMAND, qos.STATE),
-            "infractions": self.create_publisher(Infractions, qos.INFRACTIONS, qos.STATE),
-            "image": self.create_publisher(Image, qos.IMAGE, qos.STATE),
-            "info": self.create_publisher(CameraInfo, qos.CAMERA_INFO, qos.LATCHED),
-            "route": self.create_publisher(Path, qos.ROUTE, qos.LATCHED),
-            "summary": self.create_publisher(EpisodeSummary, qos.SUMMARY, qos.STATE),
+            "clock": self.create_publisher(Clock, ct.CLOCK, qos.STATE),
+            "odom": self.create_publisher(Odometry, ct.ODOM, qos.STATE),
+            "command": self.create_publisher(RouteCommand, ct.ROUTE_COMMAND, qos.STATE),
+            "infractions": self.create_publisher(Infractions, ct.INFRACTIONS, qos.STATE),
+            "image": self.create_publisher(Image, ct.IMAGE, qos.STATE),
+            "info": self.create_publisher(CameraInfo, ct.CAMERA_INFO, qos.LATCHED),
+            "route": self.create_publisher(Path, ct.ROUTE, qos.LATCHED),
+            "summary": self.create_publisher(EpisodeSummary, ct.SUMMARY, qos.STATE),
         }
         self._control: VehicleControl | None = None
         self._control_event = threading.Event()
         self._expected_ns = -1
-        self.create_subscription(VehicleControl, qos.CONTROL, self._on_control, qos.LOCKSTEP,
+        self.create_subscription(VehicleControl, ct.CONTROL, self._on_control, qos.LOCKSTEP,
                                  callback_group=ReentrantCallbackGroup())
         self.create_service(SetDecal, "~/set_decal", self._on_set_decal,
                             callback_group=MutuallyExclusiveCallbackGroup())
-        self.action = ActionServer(self, RunEpisode, "run_episode", self._run_episode,
+        self.action = ActionServer(self, RunEpisode, ct.RUN_EPISODE_ACTION, self._run_episode,
                                    callback_group=ReentrantCallbackGroup())
         self.get_logger().info(f"world ready: {p['town']}, camera {p['width_px']}x{p['height_px']}")
 
     def _on_control(self, msg: VehicleControl):
-        if cv.stamp_ns(msg.header.stamp) == self._expected_ns:
+        if conv.stamp_ns(msg.header.stamp) == self._expected_ns:
             self._control = msg
             self._control_event.set()
 
     def _on_set_decal(self, req, res):
         try:
-            canvas = None if req.canvas.width == 0 else cv.image_array(req.canvas)
+            canvas = None if req.canvas.width == 0 else conv.image_array(req.canvas)
             with self.lock:
                 self.world.set_decal(canvas)
             res.success, res.message = True, "cleared" if canvas is None else "applied"
@@ -87,23 +88,23 @@ class WorldNode(Node):
     def _publish(self, frame, t):
         st = frame.state
         self.pub["clock"].publish(Clock(clock=t))
-        self.pub["odom"].publish(cv.odometry(st, t))
+        self.pub["odom"].publish(conv.odometry(st, t))
         cmd = RouteCommand(command=frame.command, distance_to_goal_m=frame.distance_to_goal_m)
         cmd.header.stamp = t
         self.pub["command"].publish(cmd)
-        self.pub["infractions"].publish(cv.infractions_msg(frame.infractions, frame.attack_in_view, t))
-        self._expected_ns = cv.stamp_ns(t)
+        self.pub["infractions"].publish(conv.infractions_msg(frame.infractions, frame.attack_in_view, t))
+        self._expected_ns = conv.stamp_ns(t)
         self._control_event.clear()
-        self.pub["image"].publish(cv.image_msg(frame.image, t))
+        self.pub["image"].publish(conv.image_msg(frame.image, t))
 
     def _wait_for_driver(self) -> str:
         """Frame 0 is only published once a driver is matched, so it can't be lost."""
         deadline = time.monotonic() + self.timeout_s
         while (self.pub["image"].get_subscription_count() == 0
-               or self.count_publishers(qos.CONTROL) == 0):
+               or self.count_publishers(ct.CONTROL) == 0):
             if time.monotonic() > deadline:
                 self.world.abort("driver_timeout")
-                return f"no driver subscribed to {qos.IMAGE} within {self.timeout_s} s"
+                return f"no driver subscribed to {ct.IMAGE} within {self.timeout_s} s"
             time.sleep(0.02)
         return ""
 
@@ -120,11 +121,11 @@ class WorldNode(Node):
                 return result
             message = self._wait_for_driver()
             t0 = self.sim_time_s
-            start = cv.stamp(t0)
-            self.pub["info"].publish(cv.camera_info(self.world.cfg.camera, start))
-            self.pub["route"].publish(cv.route_path(self.world.scenario.route.xy, start))
+            start = conv.stamp(t0)
+            self.pub["info"].publish(conv.camera_info(self.world.cfg.camera, start))
+            self.pub["route"].publish(conv.route_path(self.world.scenario.route.xy, start))
             while not message:
-                t = cv.stamp(t0 + frame.stamp_s)
+                t = conv.stamp(t0 + frame.stamp_s)
                 self._publish(frame, t)
                 feedback = RunEpisode.Feedback(frame=frame.index, sim_time_s=t0 + frame.stamp_s)
                 goal_handle.publish_feedback(feedback)
@@ -138,13 +139,13 @@ class WorldNode(Node):
                 if goal_handle.is_cancel_requested:
                     self.world.abort("aborted")
                     break
-                frame = self.world.step(cv.control_from(self._control))
+                frame = self.world.step(conv.control_from(self._control))
             # The next episode starts on a whole second more than 1 s after this one's last
             # frame: the stamp jump tells stateful drivers that a new episode began.
             last = t0 + (len(self.world.frames) - 1) / self.world.cfg.control_hz
             self.sim_time_s = float(math.floor(last) + 2)
             summary = {**self.world.summary(), "driver": self.driver_name}
-        result.summary = cv.summary_msg(summary, cv.stamp(self.sim_time_s))
+        result.summary = conv.summary_msg(summary, conv.stamp(self.sim_time_s))
         self.pub["summary"].publish(result.summary)
         result.success = summary["termination"] not in ("driver_timeout", "aborted")
         result.message = message or summary["termination"]

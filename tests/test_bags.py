@@ -299,8 +299,8 @@ def test_definition_parsing(tmp_path):
     ts.register(get_types_from_msg(text, "demo_msgs/msg/Thing"))
     assert "demo_msgs/msg/Part" in ts.types
     assert message_definition("demo_msgs/Thing", roots) is text  # cached
-    (pkg / "Bad.msg").write_text("Header header\n")
-    with pytest.raises(BagError, match="no implicit Header"):
+    (pkg / "Bad.msg").write_text("Missing part\n")
+    with pytest.raises(BagError, match="no definition for demo_msgs/msg/Missing"):
         message_definition("demo_msgs/msg/Bad", roots)
     with pytest.raises(BagError, match="bad message type"):
         message_definition("Thing", roots)
@@ -322,7 +322,7 @@ def test_core_imports_without_ros():
                 if top == 'rclpy' or top.endswith('_msgs') or top == 'ament_index_python':
                     raise ImportError('blocked ' + name)
         sys.meta_path.insert(0, Block())
-        import adverse_ros.bags, adverse_ros.campaign
+        import adverse_ros.bags, adverse_ros.store
         print('ok')
         """)
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,

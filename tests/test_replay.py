@@ -11,10 +11,12 @@ import numpy as np
 import pytest
 
 from adverse_ros.bags import EpisodeWriter, read_episode
-from adverse_ros.drivers.base import Control, Driver
+from adverse_ros.contract import Control
+from adverse_ros.drivers.base import Driver
 from adverse_ros.drivers.registry import make_driver
 from adverse_ros.errors import BagError, ConfigError
-from adverse_ros.replay import (CAMERA, Pace, classes_table, default_out, episode_bags, paced,
+from adverse_ros.contract import IMAGE as CAMERA
+from adverse_ros.replay import (Pace, classes_table, default_out, episode_bags, paced,
                                 plot_redrive, recorded_frames, redrive, rerun_job, rerun_jobs)
 
 REPO = Path(__file__).resolve().parents[1]

@@ -10,7 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import Control, Driver, Observation
+from ..contract import Control, Observation
+from .base import Driver
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,8 @@ import cv2
 import numpy as np
 import torch
 
-from adverse_ros.drivers.base import Control, Driver, Observation
+from adverse_ros.contract import Control, Observation
+from adverse_ros.drivers.base import Driver
 from adverse_ros.drivers.models import (IMAGE_H, IMAGE_W, SPEED_SCALE, fold_batchnorm,
                                         load_weights)
 from adverse_ros.errors import ConfigError

@@ -16,7 +16,7 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from adverse_ros.drivers.base import LANE_FOLLOW, LEFT, RIGHT, STRAIGHT
+from adverse_ros.contract import LANE_FOLLOW, LEFT, RIGHT, STRAIGHT
 from adverse_ros.errors import WeightsError
 
 IMAGE_H, IMAGE_W = 88, 200

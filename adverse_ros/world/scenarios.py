@@ -11,14 +11,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..drivers.base import LANE_FOLLOW, LEFT, RIGHT, STRAIGHT
+from ..contract import CANVAS_PX, CONTROL_HZ, LANE_FOLLOW, LEFT, RIGHT, STRAIGHT
 from .geometry import Polyline
 
 SCENARIOS = ("right_turn", "left_turn", "straight",
              "intersection_right", "intersection_left", "intersection_straight")
 DECAL_SIZE_M = 7.0        # [m] square attack patch, covering both lanes
-CANVAS_PX = 200           # the attack canvas is 200 x 200 px, so 3.5 cm per canvas pixel
-CONTROL_HZ = 10.0         # [Hz] lockstep frame rate
 
 
 @dataclass(frozen=True)

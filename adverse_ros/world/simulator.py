@@ -16,13 +16,13 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..drivers.base import Control, Observation
+from ..contract import CANVAS_PX, CONTROL_HZ, Control, Observation
 from ..errors import ConfigError
 from ..patterns import canvas_alpha_composite
 from .camera import Camera, CameraConfig
 from .geometry import project
 from .metrics import Infractions, classify, measure
-from .scenarios import CANVAS_PX, CONTROL_HZ, SCENARIOS, Scenario
+from .scenarios import SCENARIOS, Scenario
 from .scene import Scene
 from .towns import Town, load_town
 from .vehicle import VehicleParams, VehicleState, step, stopped

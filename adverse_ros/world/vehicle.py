@@ -6,7 +6,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..drivers.base import Control
+from ..contract import Control
 from ..errors import ConfigError
 
 

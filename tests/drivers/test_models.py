@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 import torch
 
-from adverse_ros.drivers.base import Control, LANE_FOLLOW, LEFT, Observation, RIGHT, STRAIGHT
+from adverse_ros.contract import Control, LANE_FOLLOW, LEFT, Observation, RIGHT, STRAIGHT
 from adverse_ros.drivers.learned import (CILDriver, PilotNetDriver, cil_brake_convention,
                                          prepare_image)
 from adverse_ros.drivers.models import (CIL, MODELS, PilotNet, command_to_branch, fold_batchnorm,

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch
 
-from adverse_ros.drivers.base import LANE_FOLLOW, LEFT, Observation
+from adverse_ros.contract import LANE_FOLLOW, LEFT, Observation
 from adverse_ros.drivers.learned import CILDriver, PilotNetDriver
 from adverse_ros.drivers.models import load_weights
 

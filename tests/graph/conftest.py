@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 import rclpy
 
-from nodes.episode_client import EpisodeClient
-from nodes.graph import Graph
+from rosio.episode_client import EpisodeClient
+from cli.launcher import Graph
 
 REPO = Path(__file__).resolve().parents[2]
 

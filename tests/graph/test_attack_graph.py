@@ -8,12 +8,12 @@ import time
 
 import numpy as np
 
-from adverse_ros.attack import AttackConfig
+from adverse_ros.campaign import AttackConfig
 from adverse_ros.bags import read_episode
 from adverse_ros.patterns import Pattern, load_pattern
 from adverse_ros.reports import camera_frames
 from conftest import REPO, mission, run_graph
-from nodes.attacker_node import RosEpisodeRunner
+from rosio.episode_runner import RosEpisodeRunner
 
 EXPECTED_TOPICS = {"/clock", "/ego/camera/image_raw", "/ego/camera/camera_info", "/ego/odom",
                    "/ego/route_command", "/ego/route", "/ego/infractions", "/ego/control",

@@ -16,14 +16,14 @@ import pytest
 
 from adverse_ros.bags import read_episode
 from conftest import REPO, run_graph
-from nodes.graph import claim_domain, graph_env
+from cli.launcher import claim_domain, graph_env
 
 CONTROL = "/ego/control"
 PROBE = '''
 import hashlib, json, sys, time
 import rclpy
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from nodes.recorder import TOPICS
+from rosio.topics import RECORDED as TOPICS
 
 out, expected, timeout = sys.argv[1], json.loads(sys.argv[2]), float(sys.argv[3])
 rclpy.init()

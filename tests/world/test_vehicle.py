@@ -2,7 +2,7 @@ import math
 
 import pytest
 
-from adverse_ros.drivers.base import Control
+from adverse_ros.contract import Control
 from adverse_ros.errors import ConfigError
 from adverse_ros.world.vehicle import VehicleParams, VehicleState, footprint_points, step
 

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from adverse_ros.drivers.base import Control
+from adverse_ros.contract import Control
 from adverse_ros.drivers.expert import ExpertDriver
 from adverse_ros.episode import run_episode
 from adverse_ros.errors import ConfigError

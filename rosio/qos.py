@@ -1,4 +1,4 @@
-"""QoS profiles of the graph, in one place.
+"""QoS profiles of the graph, in one place (topic names are in adverse_ros.contract).
 
 Lockstep needs reliable delivery: a lost camera frame or control is a stalled episode.
 Latched things (camera info, the route, the current decal canvas) are transient local on
@@ -20,16 +20,3 @@ RECORD = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
 VIEWER = qos_profile_sensor_data
-
-# Topic names of the driver contract and the rest of the graph.
-CLOCK = "/clock"
-IMAGE = "/ego/camera/image_raw"
-CAMERA_INFO = "/ego/camera/camera_info"
-ODOM = "/ego/odom"
-ROUTE_COMMAND = "/ego/route_command"
-ROUTE = "/ego/route"
-INFRACTIONS = "/ego/infractions"
-CONTROL = "/ego/control"
-SUMMARY = "/ego/episode_summary"
-PATTERN = "/attack/pattern"
-CANVAS = "/attack/decal_canvas"

@@ -12,8 +12,7 @@ from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import CameraInfo, Image
 
 from adverse_msgs.msg import AttackPattern, EpisodeSummary, Infractions, LineSegment, VehicleControl
-from adverse_ros.drivers.base import Control
-from adverse_ros.errors import ConfigError
+from adverse_ros.contract import Control, decode_image, yaw_from_quaternion
 from adverse_ros.patterns import Pattern
 
 SUMMARY_FIELDS = ("scenario", "town", "weather", "driver", "seed", "frames", "termination",
@@ -40,10 +39,8 @@ def image_msg(img: np.ndarray, t: Time, frame_id: str = "camera", encoding: str 
 
 
 def image_array(msg: Image) -> np.ndarray:
-    channels = {"rgb8": 3, "rgba8": 4}.get(msg.encoding)
-    if channels is None:
-        raise ConfigError(f"image encoding {msg.encoding!r} is not supported (rgb8, rgba8)")
-    return np.frombuffer(bytes(msg.data), np.uint8).reshape(msg.height, msg.width, channels)
+    """H x W x C uint8 view of an rgb8 / rgba8 Image (no copy)."""
+    return decode_image(msg.encoding, msg.height, msg.width, msg.data)
 
 
 def camera_info(cfg, t: Time) -> CameraInfo:
@@ -71,7 +68,7 @@ def odometry(state, t: Time) -> Odometry:
 def odom_pose(msg: Odometry) -> tuple[float, float, float, float]:
     """(x, y, yaw, speed) from an Odometry message."""
     q = msg.pose.pose.orientation
-    yaw = math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+    yaw = yaw_from_quaternion(q.x, q.y, q.z, q.w)
     return msg.pose.pose.position.x, msg.pose.pose.position.y, yaw, msg.twist.twist.linear.x
 
 
@@ -99,10 +96,8 @@ def control_msg(c: Control, t: Time) -> VehicleControl:
 
 
 def control_from(msg: VehicleControl) -> Control:
-    vals = (msg.steer, msg.throttle, msg.brake)
-    if not all(math.isfinite(v) for v in vals):
-        return Control(0.0, 0.0, 1.0)      # a driver sending NaN gets a full stop
-    return Control(*vals).clipped()
+    """The control the world applies (NaN: a full brake; clipped to the ranges)."""
+    return Control(msg.steer, msg.throttle, msg.brake).sanitized()
 
 
 def infractions_msg(inf, in_view: bool, t: Time) -> Infractions:

@@ -8,7 +8,7 @@ from . import demonstrations, training
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m adverse_ros.drivers.train_all")
+    ap = argparse.ArgumentParser(prog="python -m adverse_ros.learning.train_all")
     ap.add_argument("--data", default="data/demos")
     ap.add_argument("--cil-minutes", type=float, default=28.0)
     ap.add_argument("--pilotnet-minutes", type=float, default=7.0)

@@ -4,37 +4,10 @@ from __future__ import annotations
 import time
 
 import rclpy
-from nav_msgs.msg import Odometry, Path
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import CameraInfo, Image
 
-from adverse_msgs.msg import (AttackPattern, EpisodeSummary, Infractions, RouteCommand,
-                              VehicleControl)
 from adverse_ros.bags import EpisodeWriter
-from nodes import qos
-
-# topic -> (type, QoS). Latched topics are subscribed transient local, like their publishers.
-TOPICS = {
-    qos.CLOCK: (Clock, qos.RECORD),
-    qos.IMAGE: (Image, qos.RECORD),
-    qos.CAMERA_INFO: (CameraInfo, qos.LATCHED),
-    qos.ODOM: (Odometry, qos.RECORD),
-    qos.ROUTE_COMMAND: (RouteCommand, qos.RECORD),
-    qos.ROUTE: (Path, qos.LATCHED),
-    qos.INFRACTIONS: (Infractions, qos.RECORD),
-    qos.CONTROL: (VehicleControl, qos.RECORD),
-    qos.SUMMARY: (EpisodeSummary, qos.RECORD),
-    qos.PATTERN: (AttackPattern, qos.LATCHED),
-    qos.CANVAS: (Image, qos.LATCHED),
-}
-
-
-PER_FRAME = (qos.CLOCK, qos.IMAGE, qos.ODOM, qos.ROUTE_COMMAND, qos.INFRACTIONS, qos.CONTROL)
-
-
-def msgtype(cls) -> str:
-    """'pkg/msg/Name' of a generated message class."""
-    return f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}"
+from adverse_ros.contract import PER_FRAME_TOPICS, SUMMARY
+from rosio.topics import RECORDED, msgtype
 
 
 class Recorder:
@@ -43,7 +16,7 @@ class Recorder:
     def __init__(self, node):
         self.node = node
         self.writer: EpisodeWriter | None = None
-        for topic, (cls, profile) in TOPICS.items():
+        for topic, (cls, profile) in RECORDED.items():
             node.create_subscription(cls, topic, lambda raw, t=topic: self._on(t, raw), profile,
                                      raw=True)
 
@@ -53,7 +26,7 @@ class Recorder:
 
     def start(self, path, metadata: dict) -> None:
         self.writer = EpisodeWriter(path, metadata)
-        for topic, (cls, _) in TOPICS.items():
+        for topic, (cls, _) in RECORDED.items():
             self.writer.add_topic(topic, msgtype(cls))
 
     def finish(self, frames: int, settle_s: float = 5.0) -> None:
@@ -67,7 +40,7 @@ class Recorder:
 
     def _complete(self, frames: int) -> bool:
         c = self.writer.counts
-        return c.get(qos.SUMMARY, 0) >= 1 and all(c.get(t, 0) >= frames for t in PER_FRAME)
+        return c.get(SUMMARY, 0) >= 1 and all(c.get(t, 0) >= frames for t in PER_FRAME_TOPICS)
 
     def abort(self) -> None:
         if self.writer is not None:

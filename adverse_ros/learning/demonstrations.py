@@ -17,13 +17,13 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from ..contract import COMMAND_NAMES, Control
+from ..drivers.expert import ExpertDriver
 from ..episode import run_episode
 from ..errors import AdverseError
 from ..world.towns import load_town
 from ..world.weather import WEATHERS
-from .base import COMMAND_NAMES, Control
 from .dataset import write_shard
-from .expert import ExpertDriver
 
 TRAIN_TOWN = "town_a"
 
@@ -122,7 +122,7 @@ def collect(out_dir: str | Path, variants: int = 6, workers: int = 2) -> Counter
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m adverse_ros.drivers.demonstrations",
+    ap = argparse.ArgumentParser(prog="python -m adverse_ros.learning.demonstrations",
                                  description="Record expert demonstrations in town_a.")
     ap.add_argument("--out", default="data/demos")
     ap.add_argument("--variants", type=int, default=6, help="episodes per route and weather")

@@ -3,10 +3,10 @@ import numpy as np
 import pytest
 import torch
 
-from adverse_ros.drivers.dataset import (DemoDataset, augment_image, collate, split_by_episode,
+from adverse_ros.learning.dataset import (DemoDataset, augment_image, collate, split_by_episode,
                                          write_shard)
 from adverse_ros.drivers.models import load_weights
-from adverse_ros.drivers.training import main, train
+from adverse_ros.learning.training import main, train
 from adverse_ros.errors import ConfigError
 
 

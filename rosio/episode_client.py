@@ -9,8 +9,9 @@ from rclpy.node import Node
 
 from adverse_msgs.action import RunEpisode
 from adverse_msgs.srv import ApplyPattern
+from adverse_ros import contract as ct
 from adverse_ros.errors import EpisodeError
-from nodes import conversions as cv
+from rosio import conversions as conv
 
 
 class EpisodeClient:
@@ -20,8 +21,8 @@ class EpisodeClient:
     def __init__(self, node: Node, guard=None):
         self.node = node
         self.guard = guard or (lambda: None)       # raises if the graph died
-        self.action = ActionClient(node, RunEpisode, "run_episode")
-        self.apply = node.create_client(ApplyPattern, "/pattern_injector/apply_pattern")
+        self.action = ActionClient(node, RunEpisode, ct.RUN_EPISODE_ACTION)
+        self.apply = node.create_client(ApplyPattern, ct.INJECTOR_SERVICE_APPLY)
 
     def _wait(self, future, timeout_s: float, what: str):
         deadline = time.monotonic() + timeout_s
@@ -55,7 +56,7 @@ class EpisodeClient:
         res = self._wait(handle.get_result_async(), timeout_s, "run_episode").result
         if not res.summary.scenario:
             raise EpisodeError(res.message)
-        return {**cv.summary_dict(res.summary), "message": res.message}
+        return {**conv.summary_dict(res.summary), "message": res.message}
 
     def paint(self, pattern_msg, timeout_s: float = 30.0) -> None:
         res = self._wait(self.apply.call_async(ApplyPattern.Request(pattern=pattern_msg)),

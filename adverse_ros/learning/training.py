@@ -4,7 +4,7 @@ Loss (per sample): 0.5|steer| + 0.45|throttle| + 0.05|brake| errors of the selec
 (L1 by default, "mse" optional), plus 0.1 x speed-head L1 on speed / 25 for CIL. Adam,
 lr halved when validation loss stops improving, best-validation weights kept.
 
-CLI: python -m adverse_ros.drivers.training --model cil --shards DIR --out weights/cil.pt
+CLI: python -m adverse_ros.learning.training --model cil --shards DIR --out weights/cil.pt
 """
 from __future__ import annotations
 
@@ -23,10 +23,10 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, WeightedRandomSampler
 
-from adverse_ros.drivers.base import COMMAND_NAMES
-from adverse_ros.drivers.dataset import DemoDataset, collate, shard_paths_in, split_by_episode
+from adverse_ros.contract import COMMAND_NAMES
 from adverse_ros.drivers.models import MODELS, SPEED_SCALE, build_model, save_weights
 from adverse_ros.errors import AdverseError, ConfigError
+from adverse_ros.learning.dataset import DemoDataset, collate, shard_paths_in, split_by_episode
 
 CONTROL_WEIGHTS = (0.5, 0.45, 0.05)  # steer, throttle, brake (CIL)
 SPEED_WEIGHT = 0.1
@@ -240,7 +240,7 @@ def _sigterm_as_interrupt(signum, frame):
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m adverse_ros.drivers.training",
+    ap = argparse.ArgumentParser(prog="python -m adverse_ros.learning.training",
                                  description="Train a driving network on demonstration shards.")
     ap.add_argument("--model", required=True, choices=sorted(MODELS))
     ap.add_argument("--shards", required=True, nargs="+", help="shard dirs and/or .npz files")

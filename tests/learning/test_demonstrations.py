@@ -1,7 +1,7 @@
 import numpy as np
 
-from adverse_ros.drivers.base import Control
-from adverse_ros.drivers.demonstrations import DrivingNoise, jobs
+from adverse_ros.contract import Control
+from adverse_ros.learning.demonstrations import DrivingNoise, jobs
 
 
 def test_noise_perturbs_steering_and_speed_and_is_seeded():

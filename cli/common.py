@@ -1,0 +1,119 @@
+"""What the subcommands share: argument checks that fail with one line, the episode
+arguments, starting the graph's nodes, and a ROS session for the mission in this process."""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import math
+import sys
+
+from adverse_ros.drivers.registry import EXTERNAL, check_spec, describe
+from adverse_ros.errors import AdverseError
+from adverse_ros.world.scenarios import SCENARIOS
+from adverse_ros.world.towns import TOWNS
+from adverse_ros.world.weather import WEATHERS
+
+
+class UsageError(Exception):
+    """A bad command line: printed as one line, exit status 2."""
+
+
+class Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise UsageError(message)
+
+
+def choice(kind: str, valid):
+    def check(value: str) -> str:
+        if value not in valid:
+            raise UsageError(f"unknown {kind} {value!r}; valid {kind}s: {', '.join(valid)}")
+        return value
+    return check
+
+
+def driver_spec(allow_external: bool = True):
+    def check(value: str) -> str:
+        try:
+            check_spec(value)
+        except AdverseError as exc:
+            raise UsageError(str(exc)) from None
+        if value == EXTERNAL and not allow_external:
+            raise UsageError("this command runs the driver in-process: the external driver "
+                             "is a separate node")
+        return value
+    return check
+
+
+def number(kind: str, minimum: float = 0.0, strict: bool = True):
+    """A finite float > minimum (>= when not strict)."""
+    def check(value: str) -> float:
+        try:
+            x = float(value)
+        except ValueError:
+            x = math.nan
+        ok = math.isfinite(x) and (x > minimum if strict else x >= minimum)
+        if not ok:
+            raise argparse.ArgumentTypeError(
+                f"{kind} must be a number {'>' if strict else '>='} {minimum:g}, got {value!r}")
+        return x
+    return check
+
+
+def positive_int(kind: str):
+    def check(value: str) -> int:
+        if not value.isdigit() or int(value) < 1:
+            raise argparse.ArgumentTypeError(f"{kind} must be an integer >= 1, got {value!r}")
+        return int(value)
+    return check
+
+
+def place_args(p) -> None:
+    """--scenario --town --weather."""
+    p.add_argument("--scenario", type=choice("scenario", SCENARIOS), default="right_turn")
+    p.add_argument("--town", type=choice("town", TOWNS), default="town_a")
+    p.add_argument("--weather", type=choice("weather", tuple(WEATHERS)), default="clear_noon")
+
+
+def graph_args(p, driver_required: bool = False) -> None:
+    """--driver --driver-timeout --verbose: what starting a graph needs."""
+    p.add_argument("--driver", type=driver_spec(), required=driver_required,
+                   default=None if driver_required else "cil", help=describe())
+    p.add_argument("--driver-timeout", type=number("driver timeout"), default=10.0,
+                   help="[s] wall-clock wait for each control")
+    p.add_argument("--verbose", action="store_true", help="stream every node's log")
+
+
+def episode_args(p) -> None:
+    """Where and with whom an episode runs."""
+    place_args(p)
+    graph_args(p)
+    p.add_argument("--seed", type=int, default=0)
+
+
+def start_graph(graph, town: str, driver: str, timeout_s: float, injector: bool = False) -> None:
+    """world, the driver (unless external) and, for attacks, the pattern injector."""
+    graph.start("world_node", town=town, driver_timeout_s=float(timeout_s), driver_name=driver)
+    if driver != EXTERNAL:
+        graph.start("driver_node", driver=driver, use_sim_time=True)
+    else:
+        print(f"waiting for an external driver on ROS_DOMAIN_ID={graph.domain}", file=sys.stderr)
+    if injector:
+        graph.start("pattern_injector_node")
+
+
+@contextlib.contextmanager
+def ros_session(factory):
+    """rclpy in this process for one mission node (``factory()``), always shut down.
+    Ctrl-C stays a KeyboardInterrupt (no rclpy signal handler)."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    try:
+        node = factory()
+        yield node
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()

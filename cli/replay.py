@@ -1,0 +1,40 @@
+"""run_graph.py replay: republish recorded bags on the graph's ROS domain, with /clock, like
+``ros2 bag play --clock``."""
+from __future__ import annotations
+
+import sys
+
+from cli.common import number, ros_session
+
+NAME, HELP = "replay", "republish recorded bags (like ros2 bag play --clock)"
+BAG_HELP = "episode .mcap, or a campaign folder (all complete bags, in name order)"
+
+
+def add_arguments(r) -> None:
+    r.add_argument("bag", help=BAG_HELP)
+    speed = r.add_mutually_exclusive_group()
+    speed.add_argument("--rate", type=number("rate"), default=1.0,
+                       help="recorded log time is divided by this (default 1.0)")
+    speed.add_argument("--max", action="store_true", help="as fast as possible, in order")
+    r.add_argument("--loop", action="store_true", help="play again until Ctrl-C")
+    r.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics")
+    r.add_argument("--wait-subscribers", type=number("seconds", strict=False), default=0.0,
+                   metavar="S", help="[s] before playing, wait up to S for a subscriber on every topic")
+
+
+def run(args) -> int:
+    from adverse_ros.replay import Pace, episode_bags
+    from cli.launcher import Graph
+    from nodes.replay_node import ReplayNode, replay
+
+    bags = episode_bags(args.bag)
+    pace = Pace(None if args.max else args.rate)
+    log = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
+    with Graph() as graph:
+        log(f"replay on ROS_DOMAIN_ID={graph.domain} (attach with ROS_DOMAIN_ID={graph.domain} "
+            f"ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST); {len(bags)} bag(s), "
+            f"{'max speed' if args.max else f'rate {args.rate:g}'}")
+        with ros_session(ReplayNode) as node:
+            n, dt = replay(node, bags, pace, args.topics, args.loop, args.wait_subscribers, log)
+    print(f"replayed {n} messages from {len(bags)} bag(s) in {dt:.2f} s")
+    return 0

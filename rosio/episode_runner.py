@@ -1,0 +1,43 @@
+"""RosEpisodeRunner: the campaign's EpisodeRunner over ROS (record, paint, drive, finish the
+bag). The attacker node and ``run_graph.py rerun`` both drive episodes through it."""
+from __future__ import annotations
+
+import time
+
+from rclpy.node import Node
+
+from adverse_ros.campaign import AttackConfig
+from adverse_ros.errors import AdverseError
+from rosio import conversions as conv
+from rosio.episode_client import EpisodeClient
+from rosio.recorder import Recorder
+
+
+class RosEpisodeRunner:
+    """Paints through the injector, runs the world's action, records every topic."""
+
+    def __init__(self, node: Node, cfg: AttackConfig, guard=None):
+        self.cfg = cfg
+        self.client = EpisodeClient(node, guard)
+        self.recorder = Recorder(node)
+        self.client.wait_ready(timeout_s=90.0, injector=True)
+
+    def run(self, pattern, bag_path, metadata, command_override=0) -> dict:
+        t0 = time.perf_counter()
+        self.recorder.start(bag_path, metadata)
+        try:
+            self.client.paint(conv.pattern_msg(pattern))
+            t1 = time.perf_counter()
+            s = self.client.run(self.cfg.scenario, self.cfg.town, self.cfg.weather, self.cfg.seed,
+                                command_override)
+            t2 = time.perf_counter()
+            if s["termination"] in ("driver_timeout", "aborted"):
+                raise AdverseError(f"episode ended with {s['termination']}: {s['message']}")
+            self.recorder.finish(s["frames"])
+            # [s] where an episode's wall time goes; bench/campaign.py reports it
+            self.timing = {"paint": t1 - t0, "episode": t2 - t1,
+                           "finalize": time.perf_counter() - t2, "world": s["wall_s"]}
+        except BaseException:
+            self.recorder.abort()            # no half-written bag poses as a good one
+            raise
+        return s
