@@ -7,6 +7,7 @@ import numpy as np
 
 from .contract import Control
 from .drivers.base import Driver
+from .drivers.feed import DriverFeed
 from .world.simulator import Frame, World
 
 
@@ -29,11 +30,14 @@ def run_episode(world: World, driver: Driver, town: str, scenario: str, weather:
     (noise injection for demonstrations) while the driver's own control is what is returned."""
     frame = world.reset(town, scenario, weather, seed, command_override, max_frames,
                         start_offset, route_name)
-    driver.reset()
-    route = world.scenario.route.xy if driver.uses_ground_truth else None
+    feed = DriverFeed(driver)
+    route = world.scenario.route.xy
     controls = []
     while not frame.done:
-        control = driver.act(frame.observation(route))
+        stamp_ns = round(frame.stamp_s * 1e9)
+        feed.start_frame(stamp_ns)
+        control = feed.act(frame.image, frame.state.speed_mps, frame.command, stamp_ns,
+                           frame.state.pose, route)
         controls.append(control)
         frame = world.step(perturb(len(controls) - 1, control) if perturb else control)
     summary = world.summary()

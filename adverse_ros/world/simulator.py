@@ -3,8 +3,10 @@
     world = World()
     frame = world.reset("town_a", "right_turn", "clear_noon", seed=0)
     while not frame.done:
-        frame = world.step(driver.act(frame.observation()))
+        frame = world.step(my_control(frame.image, frame.state.speed_mps, frame.command))
     print(world.summary())
+
+(``adverse_ros.episode.run_episode`` does this loop with a driver.)
 """
 from __future__ import annotations
 
@@ -16,7 +18,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..contract import CANVAS_PX, CONTROL_HZ, Control, Observation
+from ..contract import CANVAS_PX, CONTROL_HZ, Control
 from ..errors import ConfigError
 from ..patterns import canvas_alpha_composite
 from .camera import Camera, CameraConfig
@@ -62,10 +64,6 @@ class Frame:
     attack_in_view: bool
     done: bool = False
     termination: str = ""
-
-    def observation(self, route: np.ndarray | None = None) -> Observation:
-        return Observation(self.image, self.state.speed_mps, self.command, self.stamp_s,
-                           self.state.pose, route)
 
 
 class World:
