@@ -24,16 +24,25 @@ PYTEST    ?= $(PY) -m pytest -q tests
 RUN_ARGS  ?= attack --scenario right_turn --town town_a --driver cil --pattern-family two_lines --objective abs_steer_diff --optimizer bo --budget 30 --warmup 8 --out runs/default-campaign
 TRAIN     ?= $(PY) -m adverse_ros.learning.train_all
 
-STAMP_VENV := $(VENV)/.stamp-venv
-STAMP_DEPS := $(VENV)/.stamp-deps
-STAMP_MSGS := $(VENV)/.stamp-msgs
+STAMP_VENV     := $(VENV)/.stamp-venv
+STAMP_DEPS     := $(VENV)/.stamp-deps
+STAMP_MSGS     := $(VENV)/.stamp-msgs
+STAMP_CHROMIUM := $(VENV)/.stamp-chromium
+SUDO           := $(if $(filter 0,$(shell id -u)),,sudo)
 
 # Inputs of the adverse_msgs build (its persistent build dir excluded).
 MSGS_SRCS := $(shell find msgs_py -path msgs_py/build -prune -o -type f -print 2>/dev/null)
 
 .PHONY: install test run train bench clean
 
-install: $(STAMP_MSGS)
+install: $(STAMP_MSGS) $(STAMP_CHROMIUM)
+
+# Headless Chromium renders the campaign report in a test. Debian's package, installed once
+# (apt-get runs only where /usr/bin/chromium is missing).
+$(STAMP_CHROMIUM): $(STAMP_VENV)
+	@test -x /usr/bin/chromium || { $(SUDO) apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq --no-install-recommends chromium; }
+	@touch $@
 
 $(STAMP_VENV):
 	@test -x $(PY) || $(PYTHON_BOOT) -m venv $(VENV)
