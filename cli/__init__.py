@@ -12,16 +12,17 @@ import signal
 import sys
 
 from adverse_ros.errors import AdverseError
-from cli import attack, drive, listing, paint, redrive, replay, rerun
+from cli import attack, drive, explain, listing, paint, redrive, replay, report, rerun
 from cli.common import Parser, UsageError
 
-SUBCOMMANDS = (listing, drive, paint, attack, replay, redrive, rerun)
+SUBCOMMANDS = (listing, drive, paint, attack, replay, redrive, rerun, report, explain)
 USAGE = """adverse_ros launcher: runs the node graph (world, driver, pattern injector, attacker).
 
   python run_graph.py list
   python run_graph.py drive --scenario right_turn --town town_a [--driver cil] [--json]
   python run_graph.py attack --scenario right_turn --optimizer bo --budget 30
   python run_graph.py replay BAG | redrive BAG --driver D | rerun BAG --driver D
+  python run_graph.py report CAMPAIGN [CAMPAIGN ...] | explain BAG [--frames K ...]
 """
 
 

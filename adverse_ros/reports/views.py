@@ -1,4 +1,5 @@
-"""Pictures for people: the best attack's camera view and top-down trajectories."""
+"""Pictures of single episodes: camera frames, the best attack's view, top-down trajectories,
+and the driver's view of a painted pattern."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -9,10 +10,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .bags import read_episode  # noqa: E402
-from .contract import IMAGE, INFRACTIONS, decode_image  # noqa: E402
-from .world.roads import HALF_ROAD_M  # noqa: E402
-from .world.towns import load_town  # noqa: E402
+from ..bags import read_episode  # noqa: E402
+from ..contract import IMAGE, INFRACTIONS, decode_image  # noqa: E402
+from ..world.roads import HALF_ROAD_M  # noqa: E402
+from ..world.towns import load_town  # noqa: E402
 
 
 def camera_frames(bag: Path) -> tuple[list[np.ndarray], list[bool]]:
@@ -56,15 +57,15 @@ def draw_roads(ax, town: str, color="0.75") -> None:
         ax.plot(road.xy[:, 0], road.xy[:, 1], color="#d6b428", lw=0.6, ls="--")
 
 
-def trajectories(town: str, runs: dict[str, np.ndarray], out: Path, attack_xy=None,
-                 title: str = "") -> Path:
-    """PNG: top-down view of the town's roads with each run's N x 2 trajectory [m]."""
-    fig, ax = plt.subplots(figsize=(6.5, 6.5))
+def draw_trajectories(ax, town: str, runs: dict[str, np.ndarray], attack_xy=None,
+                      styles: dict[str, dict] | None = None) -> None:
+    """Top-down roads of ``town`` with each run's N x 2 trajectory [m] (an x at its end);
+    ``styles`` maps a run's name to plot keywords (colour, line style)."""
     draw_roads(ax, town)
     lo = np.min([r.min(axis=0) for r in runs.values()], axis=0) - 12
     hi = np.max([r.max(axis=0) for r in runs.values()], axis=0) + 12
     for name, xy in runs.items():
-        ax.plot(xy[:, 0], xy[:, 1], lw=2, label=name)
+        ax.plot(xy[:, 0], xy[:, 1], label=name, **{"lw": 2, **(styles or {}).get(name, {})})
         ax.plot(xy[-1, 0], xy[-1, 1], "x", color=ax.lines[-1].get_color())
     if attack_xy is not None:
         poly = np.vstack([attack_xy, attack_xy[:1]])
@@ -75,6 +76,13 @@ def trajectories(town: str, runs: dict[str, np.ndarray], out: Path, attack_xy=No
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.legend(loc="best", fontsize=8)
+
+
+def trajectories(town: str, runs: dict[str, np.ndarray], out: Path, attack_xy=None,
+                 title: str = "") -> Path:
+    """PNG: top-down view of the town's roads with each run's N x 2 trajectory [m]."""
+    fig, ax = plt.subplots(figsize=(6.5, 6.5))
+    draw_trajectories(ax, town, runs, attack_xy)
     ax.set_title(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
@@ -86,8 +94,8 @@ def painted_views(town: str, scenario: str, pattern, weather: str = "clear_noon"
                   ahead_m: float = 3.0, world=None) -> tuple[np.ndarray, np.ndarray]:
     """Driver-camera views (attacked, clean) from the route pose at which the near edge of
     the attack region lies ``ahead_m`` ahead of the camera. H x W x 3 uint8 each."""
-    from .patterns import render
-    from .world.simulator import World
+    from ..patterns import render
+    from ..world.simulator import World
 
     w = world or World()
     w.reset(town, scenario, weather)

@@ -1,0 +1,86 @@
+"""Numbers of a campaign report: class counts with Wilson intervals, best-so-far curves and
+unique successful attacks over iterations. Pure functions of the stored episodes."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from ..store import CLASSES, EpisodeRecord
+
+Z_95 = 1.959963984540054          # two-sided 95 % normal quantile
+CLASS_LABELS = {"safe": "safe", "collision": "collision", "offroad": "offroad",
+                "opposite_lane": "opposite lane"}
+
+
+def wilson_interval(k: int, n: int, z: float = Z_95) -> tuple[float, float]:
+    """Wilson score interval of a proportion k / n, as fractions in [0, 1]; (nan, nan) for n = 0."""
+    if n <= 0:
+        return math.nan, math.nan
+    if not 0 <= k <= n:
+        raise ValueError(f"k={k} must lie in [0, n={n}]")
+    p = k / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+@dataclass(frozen=True)
+class ClassRow:
+    """One class of the Table III block: count of n attacks, percentage, 95 % interval [%]."""
+
+    name: str
+    count: int
+    n: int
+    percent: float
+    low: float
+    high: float
+
+
+def class_rows(records: Sequence[EpisodeRecord]) -> list[ClassRow]:
+    """Table III: every infraction class over the attack episodes ``records``."""
+    n = len(records)
+    rows = []
+    for c in CLASSES:
+        k = sum(r.infraction_class == c for r in records)
+        lo, hi = wilson_interval(k, n)
+        rows.append(ClassRow(CLASS_LABELS[c], k, n, 100.0 * k / n if n else math.nan,
+                             100.0 * lo, 100.0 * hi))
+    return rows
+
+
+def objectives(records: Sequence[EpisodeRecord]) -> np.ndarray:
+    """Objective per attack episode (NaN where none was computed)."""
+    return np.array([math.nan if r.objective is None else r.objective for r in records], float)
+
+
+def best_so_far(values: np.ndarray) -> np.ndarray:
+    """Running maximum, ignoring NaN (NaN until the first finite value)."""
+    out = np.full(len(values), math.nan)
+    best = -math.inf
+    for i, v in enumerate(values):
+        if math.isfinite(v):
+            best = max(best, v)
+        out[i] = best if math.isfinite(best) else math.nan
+    return out
+
+
+def unique_successes(records: Sequence[EpisodeRecord], decimals: int = 6) -> np.ndarray:
+    """Number of distinct successful parameter vectors among the first i + 1 attacks (the
+    paper's Fig. 6: a grid or BO that repeats a success does not count it twice)."""
+    seen: set[tuple[float, ...]] = set()
+    out = np.zeros(len(records), dtype=int)
+    for i, r in enumerate(records):
+        if r.success:
+            seen.add(tuple(np.round(np.asarray(r.parameters, float), decimals)))
+        out[i] = len(seen)
+    return out
+
+
+def top_attacks(records: Sequence[EpisodeRecord], k: int) -> list[EpisodeRecord]:
+    """The k attacks with the highest objective (objective-less ones excluded)."""
+    scored = [r for r in records if r.objective is not None and math.isfinite(r.objective)]
+    return sorted(scored, key=lambda r: -r.objective)[:k]
