@@ -29,7 +29,7 @@ def add_arguments(a) -> None:
 
 def run(args) -> int:
     from adverse_ros.campaign import AttackConfig, summary_table, trace_from_bag
-    from adverse_ros.reports import attack_view, trajectories
+    from adverse_ros.reports import attack_view, build_report, trajectories
     from adverse_ros.store import CampaignStore
     from adverse_ros.world.towns import load_town
     from cli.launcher import Graph
@@ -59,4 +59,6 @@ def run(args) -> int:
                            load_town(args.town).scenarios[args.scenario].attack.corners(),
                            f"{args.town} {args.scenario}: {args.optimizer}, {args.objective}")
         print(f"wrote {view} and {top}")
+    report = build_report([out])
+    print(f"report: {report.html}")
     return 0
