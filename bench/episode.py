@@ -1,46 +1,64 @@
-"""Frame time of one episode: render, physics, metrics and ROS transport, in-process vs graph.
+"""Frame time of the same episodes in-process and through the real graph, and where a graph
+frame goes, hop by hop.
 
-Runs the same expert episodes (deterministic, so both loops do exactly the same frames) in
-the core library alone, then through the real multi-process graph, in the same run.
-Usage: python bench/episode.py [--episodes N] [--driver expert]
+Both sides run the same plan: per town, one untimed warm-up episode (town build, texture
+cache, driver warm-up, DDS discovery), then the timed episodes, with the same driver, seeds
+and scenarios, so both do exactly the same frames (their trajectory hashes are compared).
+Each side's frame time is the world's own episode clock (reset to summary), so the two
+timers time the same work; weather effects are timed apart from render. Then a second graph,
+whose world and driver log a monotonic stamp at every hop (a node parameter, off by
+default), runs one more episode for the per-hop table.
+
+Usage: python bench/episode.py [--driver expert|cil] [--repeats 2] [--weather clear_noon]
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
+import resource
+import statistics
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from adverse_ros.contract import is_new_episode  # noqa: E402
 from adverse_ros.drivers.registry import make_driver  # noqa: E402
 from adverse_ros.episode import run_episode  # noqa: E402
 from adverse_ros.world.simulator import World  # noqa: E402
 
 CASES = [("town_a", "right_turn"), ("town_a", "intersection_left"), ("town_b", "straight")]
+STAGES = ("render", "weather", "physics", "metrics")
+# (label, from event, to event) per frame; "next" is the publish of the following frame and
+# "step" is when the world starts the step: "woke" where a hand-off exists, else "control".
+HOPS = [("world publishes the frame (5 messages)", "publish", "published"),
+        ("image transport -> driver callback", "published", "image"),
+        ("driver: frame complete -> act", "image", "act"),
+        ("driver act + control publish", "act", "acted"),
+        ("control transport -> world callback", "acted", "control"),
+        ("world hand-off to the episode loop", "control", "woke"),
+        ("world step (physics, render, metrics)", "step", "stepped"),
+        ("step done -> next frame published", "stepped", "next")]
 
 
-def in_process(driver_spec: str, repeats: int) -> dict:
-    world, driver = World(), make_driver(driver_spec)
-    run_episode(world, driver, *CASES[0])                  # warm-up: town build, caches
-    world.timings.clear()
-    frames, t0 = 0, time.perf_counter()
-    for _ in range(repeats):
-        for town, sc in CASES:
-            r = run_episode(world, _Timed(driver), town, sc)
-            frames += r.summary["frames"]
-    wall = time.perf_counter() - t0
-    world.close()
-    return {"frames": frames, "wall_s": wall, **{k: v for k, v in world.timings.items()},
-            "driver": _Timed.grand}
+def plan(repeats: int):
+    """(town, scenario, timed): per town, a warm-up episode, then the timed ones."""
+    for town in dict.fromkeys(t for t, _ in CASES):
+        mine = [sc for t, sc in CASES if t == town]
+        yield town, mine[0], False
+        for _ in range(repeats):
+            for sc in mine:
+                yield town, sc, True
 
 
-class _Timed:
-    """Wraps a driver and sums the time spent in act() over all episodes."""
-    grand = 0.0
+class TimedDriver:
+    """Wraps a driver and sums the time spent in act()."""
 
     def __init__(self, inner):
-        self.inner, self.name = inner, inner.name
+        self.inner, self.name, self.act_s = inner, inner.name, 0.0
         self.uses_ground_truth = getattr(inner, "uses_ground_truth", False)
 
     def reset(self):
@@ -49,61 +67,159 @@ class _Timed:
     def act(self, obs):
         t = time.perf_counter()
         c = self.inner.act(obs)
-        dt = time.perf_counter() - t
-        _Timed.grand += dt
+        self.act_s += time.perf_counter() - t
         return c
 
 
-def through_graph(driver_spec: str, repeats: int) -> dict:
-    import rclpy
-    from rosio.episode_client import EpisodeClient
-    from cli.launcher import Graph
+class InProcess:
+    """The core library alone: one World, the driver wrapped to time act()."""
 
+    def __init__(self, driver_spec: str):
+        self.world, self.driver = World(), TimedDriver(make_driver(driver_spec))
+
+    def run(self, town: str, scenario: str, weather: str) -> dict:
+        before, act0, cpu0 = dict(self.world.timings), self.driver.act_s, cpu_s()
+        s = run_episode(self.world, self.driver, town, scenario, weather).summary
+        return {"frames": s["frames"], "wall_s": s["wall_s"], "sha": s["trajectory_sha256"],
+                "act": self.driver.act_s - act0, "cpu_s": cpu_s() - cpu0,
+                **{k: self.world.timings[k] - before.get(k, 0.0) for k in STAGES}}
+
+
+@contextlib.contextmanager
+def graph_runner(driver_spec: str, hop_dir: Path | None = None):
+    """A graph (world + driver node) and a mission node; yields run(town, scenario, weather)."""
+    import rclpy
+    from cli.common import start_graph
+    from cli.launcher import Graph
+    from rosio.episode_client import EpisodeClient
+
+    hops = (None, None) if hop_dir is None else \
+        ({"hop_log": str(hop_dir / "world.hops")}, {"hop_log": str(hop_dir / "driver.hops")})
     with Graph() as graph:
-        graph.start("world_node", driver_name=driver_spec)
-        graph.start("driver_node", driver=driver_spec, use_sim_time=True)
+        start_graph(graph, CASES[0][0], driver_spec, 30.0, world_params=hops[0],
+                    driver_params=hops[1])
         rclpy.init()
         node = rclpy.create_node("bench")
         try:
             client = EpisodeClient(node, graph.check)
             client.wait_ready()
-            client.run(CASES[0][1], CASES[0][0], "clear_noon", 0)      # warm-up
-            frames, wall = 0, 0.0
-            for _ in range(repeats):
-                for town, sc in CASES:
-                    s = client.run(sc, town, "clear_noon", 0)
-                    frames += s["frames"]
-                    wall += s["wall_s"]       # measured inside the world: reset to summary
+
+            def run(town: str, scenario: str, weather: str) -> dict:
+                t, cpu0 = time.perf_counter(), cpu_s(graph)
+                s = client.run(scenario, town, weather, 0)
+                return {"frames": s["frames"], "wall_s": s["wall_s"],   # the world's clock
+                        "round_trip_s": time.perf_counter() - t, "sha": s["trajectory_sha256"],
+                        "cpu_s": cpu_s(graph) - cpu0}
+            yield run
         finally:
             node.destroy_node()
             rclpy.try_shutdown()
-    return {"frames": frames, "wall_s": wall}
+
+
+def cpu_s(graph=None) -> float:
+    """CPU seconds (user + system) of this process, plus every node process of the graph."""
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    cpu = r.ru_utime + r.ru_stime
+    for _, proc in (graph.procs if graph is not None else []):
+        fields = Path(f"/proc/{proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
+        cpu += (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    return cpu
+
+
+def total(rows: list[dict], key: str) -> float:
+    return sum(r[key] for r in rows)
+
+
+def hop_table(hop_dir: Path) -> list[str]:
+    """Mean, median and p90 of each hop over the frames of the last episode logged."""
+    from rosio.hops import read_hops
+
+    frames = read_hops(hop_dir / "world.hops", hop_dir / "driver.hops")
+    stamps, last, start = sorted(frames), None, 0
+    for i, t in enumerate(stamps):
+        if is_new_episode(last, t):
+            start = i
+        last = t
+    stamps = stamps[start:]
+    ep = [frames[t] for t in stamps]
+    for f, nxt in zip(ep, ep[1:]):
+        f["next"] = nxt.get("publish")
+    for f in ep:
+        f["step"] = f.get("woke", f.get("control"))
+    rows = [f"{'hop (one episode, ' + str(len(ep)) + ' frames)':<42}{'mean':>8}{'median':>8}"
+            f"{'p90':>8}   ms"]
+    means = []
+    for label, a, b in HOPS:
+        d = sorted((f[b] - f[a]) / 1e6 for f in ep if f.get(a) and f.get(b))
+        if d:
+            means.append(statistics.mean(d))
+            rows.append(f"{label:<42}{means[-1]:>8.2f}{statistics.median(d):>8.2f}"
+                        f"{d[int(0.9 * (len(d) - 1))]:>8.2f}")
+    period = [(b["publish"] - a["publish"]) / 1e6 for a, b in zip(ep, ep[1:])]
+    rows.append(f"{'sum of the hop means':<42}{sum(means):>8.2f}")
+    rows.append(f"{'frame period (publish to next publish)':<42}{statistics.mean(period):>8.2f}"
+                f"{statistics.median(period):>8.2f}")
+    return rows
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeats", type=int, default=2)
-    ap.add_argument("--driver", default="expert")
+    ap.add_argument("--driver", default="expert", choices=("expert", "cil"))
+    ap.add_argument("--weather", default="clear_noon")
     a = ap.parse_args()
-    ip = in_process(a.driver, a.repeats)
-    gr = through_graph(a.driver, a.repeats)
-    n = ip["frames"]
+    load0 = os.getloadavg()[0]
+    ip, gr = [], []
+    with graph_runner(a.driver) as graph:
+        local = InProcess(a.driver)
+        for town, sc, timed in plan(a.repeats):       # interleaved: the same load on both
+            pair = local.run(town, sc, a.weather), graph(town, sc, a.weather)
+            if timed:
+                ip.append(pair[0])
+                gr.append(pair[1])
+        local.world.close()
+    hop_dir = Path(tempfile.mkdtemp(prefix="bench_hops_"))
+    town, sc = CASES[0]
+    with graph_runner(a.driver, hop_dir) as graph:
+        graph(town, sc, a.weather)                     # warm-up
+        hop = graph(town, sc, a.weather)
+    n, episodes = total(ip, "frames"), len(gr)
     ms = lambda s: 1000.0 * s / n  # noqa: E731
-    other = ip["wall_s"] - ip["render"] - ip["physics"] - ip["metrics"] - ip["driver"]
-    frame_ip, frame_gr = ms(ip["wall_s"]), 1000.0 * gr["wall_s"] / gr["frames"]
-    print(f"episodes: {len(CASES) * a.repeats} x ({', '.join(f'{t}/{s}' for t, s in CASES)}), "
-          f"driver {a.driver}, {n} frames")
-    print(f"{'stage':<28}{'ms/frame':>10}")
-    for name, v in (("render (TinyRenderer)", ip["render"]), ("physics (bicycle+collision)", ip["physics"]),
-                    ("metrics (infractions, view)", ip["metrics"]), (f"driver act ({a.driver})", ip["driver"]),
-                    ("other (python loop)", other)):
-        print(f"{name:<28}{ms(v):>10.2f}")
-    print(f"{'in-process frame':<28}{frame_ip:>10.2f}")
-    print(f"{'graph frame (lockstep DDS)':<28}{frame_gr:>10.2f}")
-    print(f"{'ROS transport + conversion':<28}{frame_gr - frame_ip:>10.2f}   (graph - in-process)")
-    print(f"graph / in-process ratio: {frame_gr / frame_ip:.2f}x")
-    print(f"episodes per second: in-process {len(CASES) * a.repeats / ip['wall_s']:.2f}, "
-          f"graph {len(CASES) * a.repeats / gr['wall_s']:.2f}")
+    frame_ip, frame_gr = ms(total(ip, "wall_s")), 1000.0 * total(gr, "wall_s") / total(gr, "frames")
+    other = total(ip, "wall_s") - total(ip, "act") - sum(total(ip, k) for k in STAGES)
+    same = sum(x["sha"] == y["sha"] for x, y in zip(ip, gr))
+    ratios = [(g["wall_s"] / g["frames"]) / (i["wall_s"] / i["frames"]) for i, g in zip(ip, gr)]
+    print(f"{episodes} timed episodes ({', '.join(f'{t}/{s}' for t, s in CASES)} x {a.repeats}, "
+          f"in-process and graph interleaved), driver {a.driver}, {a.weather}: {n} frames "
+          f"in-process, {total(gr, 'frames')} through the graph; {same}/{episodes} trajectories "
+          f"bit-identical across the two")
+    print(f"{'stage (in-process)':<42}{'ms/frame':>10}")
+    for name, k in (("render (TinyRenderer)", "render"), ("weather effects", "weather"),
+                    ("physics (bicycle + collision)", "physics"),
+                    ("metrics (infractions, attack in view)", "metrics"),
+                    (f"driver act ({a.driver})", "act")):
+        print(f"{name:<42}{ms(total(ip, k)):>10.2f}")
+    print(f"{'other (python loop)':<42}{ms(other):>10.2f}")
+    print(f"{'in-process frame':<42}{frame_ip:>10.2f}")
+    print(f"{'graph frame (world clock, lockstep DDS)':<42}{frame_gr:>10.2f}")
+    print(f"{'graph - in-process':<42}{frame_gr - frame_ip:>10.2f}")
+    print(f"graph / in-process: {frame_gr / frame_ip:.2f}x over all frames, median of the "
+          f"per-episode ratios {statistics.median(ratios):.2f}x "
+          f"(min {min(ratios):.2f}, max {max(ratios):.2f})")
+    print(f"CPU per frame, all processes: in-process {ms(total(ip, 'cpu_s')):.2f} ms, graph "
+          f"{1000 * total(gr, 'cpu_s') / total(gr, 'frames'):.2f} ms "
+          f"({total(gr, 'cpu_s') / total(ip, 'cpu_s'):.2f}x)")
+    print(f"per-episode overhead (action round trip beyond the world's clock): "
+          f"{(total(gr, 'round_trip_s') - total(gr, 'wall_s')) / episodes:.3f} s")
+    print(f"episodes per second: in-process {episodes / total(ip, 'wall_s'):.2f}, "
+          f"graph {episodes / total(gr, 'round_trip_s'):.2f}")
+    print()
+    for row in hop_table(hop_dir):
+        print(row)
+    print(f"(the hop episode, {town}/{sc}, by the world's clock: "
+          f"{1000 * hop['wall_s'] / hop['frames']:.2f} ms/frame with the hop log on)")
+    print(f"load average (1 min) at start {load0:.2f}, at end {os.getloadavg()[0]:.2f} "
+          f"on {os.cpu_count()} cores")
     return 0
 
 

@@ -90,11 +90,14 @@ def episode_args(p) -> None:
     p.add_argument("--seed", type=int, default=0)
 
 
-def start_graph(graph, town: str, driver: str, timeout_s: float, injector: bool = False) -> None:
-    """world, the driver (unless external) and, for attacks, the pattern injector."""
-    graph.start("world_node", town=town, driver_timeout_s=float(timeout_s), driver_name=driver)
+def start_graph(graph, town: str, driver: str, timeout_s: float, injector: bool = False,
+                world_params: dict | None = None, driver_params: dict | None = None) -> None:
+    """world, the driver (unless external) and, for attacks, the pattern injector.
+    world_params / driver_params: extra node parameters (e.g. the benches' hop_log)."""
+    graph.start("world_node", town=town, driver_timeout_s=float(timeout_s), driver_name=driver,
+                **(world_params or {}))
     if driver != EXTERNAL:
-        graph.start("driver_node", driver=driver, use_sim_time=True)
+        graph.start("driver_node", driver=driver, use_sim_time=True, **(driver_params or {}))
     else:
         print(f"waiting for an external driver on ROS_DOMAIN_ID={graph.domain}", file=sys.stderr)
     if injector:

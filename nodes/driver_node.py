@@ -18,6 +18,7 @@ from adverse_ros.drivers.feed import DriverFeed
 from adverse_ros.drivers.registry import make_driver
 from rosio import conversions as conv
 from rosio import qos
+from rosio.hops import HopLog
 from rosio.lifecycle import run_node
 from rosio.params import declare
 
@@ -25,7 +26,10 @@ from rosio.params import declare
 class DriverNode(Node):
     def __init__(self):
         super().__init__("driver")
-        p = declare(self, {"driver": ("expert", "driver spec: expert, cil, pilotnet or module:Class")})
+        p = declare(self, {"driver": ("expert", "driver spec: expert, cil, pilotnet or module:Class"),
+                           "hop_log": ("", "file for per-hop monotonic stamps (bench/episode.py); "
+                                           "empty = off")})
+        self.hop = HopLog.maybe(p["hop_log"])
         self.driver = make_driver(p["driver"])
         self.feed = DriverFeed(self.driver)
         self.route, self.route_stamp_ns = None, None
@@ -48,6 +52,8 @@ class DriverNode(Node):
 
     def _part(self, msg, key: str):
         t = conv.stamp_ns(msg.header.stamp)
+        if self.hop and key == "image":
+            self.hop("image", t)
         parts = self.pending.setdefault(t, {})
         parts[key] = msg
         if len(parts) == 3:
@@ -63,10 +69,14 @@ class DriverNode(Node):
         if self.feed.ground_truth and self.route_stamp_ns != self.feed.episode_start_ns:
             self.waiting = parts               # the world stamps the route with frame 0's stamp
             return
+        if self.hop:
+            self.hop("act", t)
         x, y, yaw, speed = conv.odom_pose(parts["odom"])
         control = self.feed.act(conv.image_array(parts["image"]), speed,
                                 parts["command"].command, t, (x, y, yaw), self.route)
         self.pub.publish(conv.control_msg(control, stamp))
+        if self.hop:
+            self.hop("acted", t)
 
 
 def main(args=None):

@@ -30,6 +30,7 @@ from adverse_ros.world.camera import CameraConfig
 from adverse_ros.world.simulator import World, WorldConfig
 from rosio import conversions as conv
 from rosio import qos
+from rosio.hops import HopLog
 from rosio.lifecycle import run_node
 from rosio.params import declare
 
@@ -43,7 +44,9 @@ class WorldNode(Node):
             "height_px": (88, "camera image height [px]"),
             "driver_timeout_s": (5.0, "wall-clock wait for each control before driver_timeout"),
             "driver_name": ("unknown", "name reported in episode summaries"),
+            "hop_log": ("", "file for per-hop monotonic stamps (bench/episode.py); empty = off"),
         })
+        self.hop = HopLog.maybe(p["hop_log"])
         self.timeout_s, self.driver_name = p["driver_timeout_s"], p["driver_name"]
         self.world = World(WorldConfig(camera=CameraConfig(p["width_px"], p["height_px"])))
         self.world.load_town(p["town"])
@@ -72,6 +75,8 @@ class WorldNode(Node):
 
     def _on_control(self, msg: VehicleControl):
         if conv.stamp_ns(msg.header.stamp) == self._expected_ns:
+            if self.hop:
+                self.hop("control", self._expected_ns)
             self._control = msg
             self._control_event.set()
 
@@ -86,6 +91,8 @@ class WorldNode(Node):
         return res
 
     def _publish(self, frame, t):
+        if self.hop:
+            self.hop("publish", conv.stamp_ns(t))
         st = frame.state
         self.pub["clock"].publish(Clock(clock=t))
         self.pub["odom"].publish(conv.odometry(st, t))
@@ -96,6 +103,8 @@ class WorldNode(Node):
         self._expected_ns = conv.stamp_ns(t)
         self._control_event.clear()
         self.pub["image"].publish(conv.image_msg(frame.image, t))
+        if self.hop:
+            self.hop("published", self._expected_ns)
 
     def _wait_for_driver(self) -> str:
         """Frame 0 is only published once a driver is matched, so it can't be lost."""
@@ -136,10 +145,14 @@ class WorldNode(Node):
                     self.get_logger().warning(message + "; is a driver node running?")
                     self.world.abort("driver_timeout")
                     break
+                if self.hop:
+                    self.hop("woke", self._expected_ns)
                 if goal_handle.is_cancel_requested:
                     self.world.abort("aborted")
                     break
                 frame = self.world.step(conv.control_from(self._control))
+                if self.hop:
+                    self.hop("stepped", self._expected_ns)
             # The next episode starts on a whole second more than 1 s after this one's last
             # frame: the stamp jump tells stateful drivers that a new episode began.
             last = t0 + (len(self.world.frames) - 1) / self.world.cfg.control_hz

@@ -181,13 +181,15 @@ class World:
         elif index >= self.max_frames - 1:
             termination = "frame_limit"
         t0 = time.perf_counter()
-        image = apply_effects(self.scene.render(self.camera, st.pose, self.weather),
-                              self.weather, self._rng)
+        image = self.scene.render(self.camera, st.pose, self.weather)
         t1 = time.perf_counter()
+        image = apply_effects(image, self.weather, self._rng)
+        t2 = time.perf_counter()
         infractions = measure(self.town.network, st, self.cfg.vehicle, hit, impact_mps)
         in_view = self.camera.in_view(st.pose, self._attack_pts)
         self.timings["render"] += t1 - t0
-        self.timings["metrics"] += time.perf_counter() - t1
+        self.timings["weather"] += t2 - t1
+        self.timings["metrics"] += time.perf_counter() - t2
         frame = Frame(index, index / self.cfg.control_hz, image, st,
                       sc.command_at(s, self.override), max(sc.route.length - s, 0.0),
                       infractions, in_view, bool(termination), termination)
