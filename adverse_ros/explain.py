@@ -33,6 +33,7 @@ from .errors import ConfigError
 from .replay import recorded_frames
 
 DECONV_LAYER, DECONV_TOP = 5, 200        # the paper's choice (Sec. V-D)
+OTHER_WAY_MIN_STEER = 0.02               # [-1, 1] less than this is not a turn
 EXPLAINABLE = ("cil", "pilotnet")
 
 
@@ -205,7 +206,10 @@ def explain_cases(attack_bag, baseline_bag, arch: str, frames: list[int] | None 
     other = recorded_frames(other_bag) if other_bag else base
     j = other_way_frame(other, push)
     side = "right" if push > 0 else "left"
-    cases.append(_case(f"clean, frame {j}: steering {side} on its own", other[j], arch, model))
+    turns = (other[j].steer or 0.0) * np.sign(push or 1.0) > OTHER_WAY_MIN_STEER
+    title = (f"clean, frame {j}: steering {side} on its own" if turns else
+             f"clean, frame {j}: no clean frame steers {side}; nearest")
+    cases.append(_case(title, other[j], arch, model))
     return cases
 
 

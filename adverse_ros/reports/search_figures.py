@@ -90,6 +90,13 @@ def _pooled(camps: list[CampaignData]):
     return fam, X, recs
 
 
+def _padded(bounds, frac: float = 0.05) -> tuple[float, float]:
+    """Axis limits a little wider than the bounds, so points on the edge show whole."""
+    lo, hi = bounds
+    pad = frac * (hi - lo)
+    return lo - pad, hi + pad
+
+
 def surfaces_figure(camps: list[CampaignData]):
     """Objective and infraction class over every parameter pair of a family with at most
     three parameters (Fig. 5): one row per pair, scatter at each evaluated point."""
@@ -112,13 +119,13 @@ def surfaces_figure(camps: list[CampaignData]):
             ax_cls.scatter(X[:, i], X[:, j], c=colours, s=60, marker="s")
             for ax in (ax_obj, ax_cls):
                 ax.set_ylabel(fam.names[j])
-                ax.set_ylim(*fam.bounds[j])
+                ax.set_ylim(*_padded(fam.bounds[j]))
         for ax, what in ((ax_obj, "objective"), (ax_cls, "infraction class")):
             ax.set_xlabel(fam.names[i])
-            ax.set_xlim(*fam.bounds[i])
+            ax.set_xlim(*_padded(fam.bounds[i]))
             ax.set_title(f"{what} over {fam.name} parameters", fontsize=10)
             ax.grid(alpha=0.3)
-    class_legend(axes[0, 1], loc="upper right")
+    class_legend(axes[0, 1], loc="upper left", bbox_to_anchor=(1.02, 1.0))
     fig.tight_layout()
     return fig
 

@@ -1,0 +1,48 @@
+"""Report numbers: Wilson intervals (golden values), best so far, unique successes."""
+import math
+
+import numpy as np
+import pytest
+
+from adverse_ros.reports.stats import (best_so_far, class_rows, top_attacks, unique_successes,
+                                       wilson_interval)
+from adverse_ros.store import EpisodeRecord
+
+
+def record(i, params, cls, objective):
+    return EpisodeRecord(i, i, "attack", params, None, objective, cls, "goal", 10, None, None,
+                         None, None, None, "")
+
+
+@pytest.mark.parametrize("k, n, lo, hi", [(0, 10, 0.0, 0.2775), (5, 10, 0.2366, 0.7634),
+                                          (10, 10, 0.7225, 1.0), (1, 30, 0.0059, 0.1667)])
+def test_wilson_interval_matches_published_values(k, n, lo, hi):
+    got = wilson_interval(k, n)
+    assert got == pytest.approx((lo, hi), abs=5e-5)
+
+
+def test_wilson_interval_of_nothing_is_undefined_and_bad_counts_are_rejected():
+    assert all(math.isnan(v) for v in wilson_interval(0, 0))
+    with pytest.raises(ValueError, match="k=4"):
+        wilson_interval(4, 3)
+
+
+def test_best_so_far_skips_missing_objectives():
+    got = best_so_far(np.array([math.nan, 0.2, 0.1, math.nan, 0.5, 0.3]))
+    assert math.isnan(got[0])
+    assert got[1:].tolist() == [0.2, 0.2, 0.2, 0.5, 0.5]
+
+
+def test_unique_successes_count_a_repeated_success_once():
+    recs = [record(0, [1, 2], "safe", 0.1), record(1, [3, 4], "collision", 1.0),
+            record(2, [3, 4], "collision", 1.0), record(3, [5, 6], "offroad", 0.8)]
+    assert unique_successes(recs).tolist() == [0, 1, 1, 2]
+
+
+def test_class_rows_count_every_class_and_top_attacks_rank_by_objective():
+    recs = [record(0, [1], "safe", 0.1), record(1, [2], "collision", 0.9),
+            record(2, [3], "safe", None), record(3, [4], "offroad", 0.5)]
+    rows = {r.name: r for r in class_rows(recs)}
+    assert [rows[c].count for c in ("safe", "collision", "offroad", "opposite lane")] == [2, 1, 1, 0]
+    assert rows["safe"].percent == 50.0 and rows["safe"].low < 50.0 < rows["safe"].high
+    assert [r.index for r in top_attacks(recs, 2)] == [1, 3]
