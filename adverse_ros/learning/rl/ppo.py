@@ -1,0 +1,124 @@
+"""PPO fine-tuning of the cloned policy on the driving env: vectorised over processes, capped
+by wall clock, resumable from its last checkpoint, with a progress bar and an episode log.
+
+What the policy learns here is what the reward pays for (``adverse_ros.envs.reward``): more
+route progress at the target speed, nearer the lane centre, with fewer opposite-lane and
+offroad frames and no collisions, from its own closed-loop states rather than the expert's.
+For the first ``value_warmup_steps`` the actor is frozen and only the critic learns, so that
+the first policy updates use advantages from a critic that has seen the cloned policy.
+"""
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from functools import partial
+from pathlib import Path
+
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
+from tqdm import tqdm
+
+from ...envs.driving import EnvConfig, make_env
+from .policy import actor_parameters
+
+
+def make_vec_env(n_envs: int, seed: int, config: EnvConfig | None = None):
+    """n_envs DrivingEnvs, one process each when n_envs > 1, with episode statistics."""
+    factories = [partial(make_env, config) for _ in range(n_envs)]
+    vec = SubprocVecEnv(factories, start_method="forkserver") if n_envs > 1 else DummyVecEnv(factories)
+    vec.seed(seed)
+    return VecMonitor(vec)
+
+
+class EpisodeLog(BaseCallback):
+    """Appends one JSON line per finished episode (timesteps, return, length, termination,
+    class, scenario, weather) and shows a progress bar of timesteps against the wall clock."""
+
+    def __init__(self, path: Path, deadline: float, value_warmup_steps: int):
+        super().__init__()
+        self.path, self.deadline, self.warmup = path, deadline, value_warmup_steps
+        self.bar = None
+        self.recent: list[float] = []
+
+    def _on_training_start(self) -> None:
+        left = max(self.deadline - time.monotonic(), 0.0)
+        self.bar = tqdm(total=round(left), desc="ppo", unit="s", file=sys.stderr,
+                        dynamic_ncols=True, bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s {postfix}")
+        self.t0 = time.monotonic()
+
+    def _on_rollout_end(self) -> None:
+        frozen = self.num_timesteps < self.warmup
+        for p in actor_parameters(self.model):
+            p.requires_grad_(not frozen)
+
+    def _on_step(self) -> bool:
+        with self.path.open("a") as fh:
+            for info, done in zip(self.locals["infos"], self.locals["dones"]):
+                if not done or "episode" not in info:
+                    continue
+                s = info.get("summary", {})
+                row = {"timesteps": self.num_timesteps, "return": float(info["episode"]["r"]),
+                       "length": int(info["episode"]["l"]), "termination": s.get("termination"),
+                       "infraction_class": s.get("infraction_class"), "scenario": s.get("scenario"),
+                       "weather": s.get("weather")}
+                fh.write(json.dumps(row) + "\n")
+                self.recent = (self.recent + [row["return"]])[-20:]
+        self.bar.n = min(time.monotonic() - self.t0, self.bar.total)
+        self.bar.set_postfix_str(f"steps {self.num_timesteps}"
+                                 + (f" return(20) {sum(self.recent) / len(self.recent):.1f}"
+                                    if self.recent else "")
+                                 + (" [critic warm-up]" if self.num_timesteps < self.warmup else ""))
+        return time.monotonic() < self.deadline
+
+    def _on_training_end(self) -> None:
+        self.bar.close()
+
+
+class Checkpoint(BaseCallback):
+    """Saves the model (atomically) after every rollout's update, i.e. at the start of the
+    next rollout, and once more when training stops."""
+
+    def __init__(self, path: Path):
+        super().__init__()
+        self.path = path
+
+    def save(self) -> None:
+        tmp = self.path.with_name(self.path.stem + ".tmp.zip")
+        self.model.save(tmp)
+        os.replace(tmp, self.path)
+
+    def _on_rollout_start(self) -> None:
+        if self.model.num_timesteps > 0:
+            self.save()
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_training_end(self) -> None:
+        self.save()
+
+
+def trim_log(path: Path, timesteps: int) -> None:
+    """Drop log lines past a checkpoint's timesteps (they are run again on resume)."""
+    if path.exists():
+        rows = [ln for ln in path.read_text().splitlines()
+                if ln.strip() and json.loads(ln)["timesteps"] <= timesteps]
+        path.write_text("".join(r + "\n" for r in rows))
+
+
+def train_ppo(model: PPO, checkpoint: Path, log_path: Path, deadline: float,
+              value_warmup_steps: int) -> PPO:
+    """Run PPO until the deadline (time.monotonic()), checkpointing every rollout."""
+    trim_log(log_path, model.num_timesteps)
+    callbacks = CallbackList([EpisodeLog(log_path, deadline, value_warmup_steps),
+                              Checkpoint(checkpoint)])
+    if time.monotonic() < deadline:
+        model.learn(total_timesteps=10 ** 8, callback=callbacks, reset_num_timesteps=False)
+    return model
+
+
+def resume(checkpoint: Path, env) -> PPO:
+    return PPO.load(checkpoint, env=env, device="cpu")
