@@ -7,7 +7,7 @@ import importlib
 from ..errors import ConfigError
 from .base import Driver
 
-BUILTIN = ("expert", "cil", "pilotnet")
+BUILTIN = ("expert", "cil", "pilotnet", "rl")
 EXTERNAL = "external"       # the graph starts no driver; any contract-honouring node answers
 
 
@@ -31,6 +31,9 @@ def make_driver(spec: str) -> Driver:
     if spec in ("cil", "pilotnet"):
         from .learned import CILDriver, PilotNetDriver
         return (CILDriver if spec == "cil" else PilotNetDriver)(num_threads=1)
+    if spec == "rl":
+        from .rl import RLDriver
+        return RLDriver(num_threads=1)
     if spec == EXTERNAL:
         raise ConfigError("the external driver is a separate node, not a class")
     module, _, cls = spec.partition(":")
