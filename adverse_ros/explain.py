@@ -8,7 +8,10 @@
   context.
 - ``visual_backprop`` (PilotNet): Bojarski et al.'s VisualBackProp. The channel means of
   each ReLU output, from the deepest up, scaled up with an all-ones transposed convolution of
-  that layer's kernel and stride and multiplied into the next shallower mean.
+  that layer's kernel and stride and multiplied into the next shallower mean. PilotNet's
+  deepest map is one row high, so the mask is weighted to the middle rows of its 66-row
+  crop: it places things left and right well, but misses a bar within ~20 px of the crop's
+  top or bottom edge (measured on a synthetic bar, tests/report/test_explain.py).
 
 Both return an 88 x 200 float map in [0, 1] (1 = strongest). ``explain_episode`` draws the
 Fig. 8 comparison: baseline and attack at the same frame, and a clean frame steering the
