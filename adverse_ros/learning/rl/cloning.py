@@ -84,7 +84,7 @@ def clone(policy, data: CloningData, epochs: int = 20, batch_size: int = 128, lr
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
-            total += float(loss)
+            total += float(loss.detach())
             bar.set_postfix(loss=f"{total / (bar.n + 1):.4f}")
         policy.eval()
         with torch.no_grad():

@@ -121,6 +121,10 @@ def main(argv=None) -> int:
     except AdverseError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"interrupted; the checkpoints in {a.run} are kept: run again to resume",
+              file=sys.stderr)
+        return 130
     print(f"rl: {meta['ppo_timesteps']} PPO steps, {meta['ppo_episodes']} episodes, "
           f"{meta['minutes']:.1f} min -> {a.out}")
     return 0

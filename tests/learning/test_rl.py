@@ -1,0 +1,102 @@
+"""RL training pieces: the exported actor equals the SB3 policy, cloning learns, PPO resumes
+from its checkpoint, and the budget and log survive a restart."""
+import json
+import time
+
+import numpy as np
+import pytest
+import torch
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from adverse_ros.drivers.rl import load_actor, observation_tensors
+from adverse_ros.envs.driving import make_env
+from adverse_ros.learning.dataset import write_shard
+from adverse_ros.learning.rl.cloning import CloningData, actor_loss, clone
+from adverse_ros.learning.rl.policy import PPOConfig, actor_state, export_actor, make_ppo
+from adverse_ros.learning.rl.ppo import resume, train_ppo, trim_log
+from adverse_ros.learning.rl.train import Budget
+from adverse_ros.errors import ConfigError
+
+TINY = PPOConfig(n_steps=16, batch_size=16, n_epochs=1)
+
+
+@pytest.fixture(scope="module")
+def vec():
+    env = DummyVecEnv([make_env])
+    yield env
+    env.close()
+
+
+@pytest.fixture(scope="module")
+def model(vec):
+    return make_ppo(vec, TINY, seed=0)
+
+
+def test_exported_actor_gives_the_policy_deterministic_action(vec, tmp_path):
+    model = make_ppo(vec, TINY, seed=1)
+    with torch.no_grad():       # SB3 initialises action_net near 0; make the outputs O(1)
+        model.policy.action_net.weight.normal_(0.0, 0.5)
+    obs = vec.reset()
+    path = export_actor(model, tmp_path / "rl.pt", {"stage": "test"})
+    actor, meta = load_actor(path)
+    want, _ = model.predict(obs, deterministic=True)                 # clipped to [-1, 1]
+    with torch.no_grad():
+        got = actor(*observation_tensors(obs["image"], obs["speed"][:, 0], obs["command"]))
+    np.testing.assert_allclose(np.clip(got.numpy(), -1, 1), want, atol=2e-3)  # float16 file
+    assert np.abs(want).max() > 0.05
+    assert meta["stage"] == "test" and set(actor.state_dict()) == set(actor_state(model))
+
+
+def _shards(tmp_path, n_episodes=4, frames=40):
+    rng = np.random.default_rng(0)
+    for e in range(n_episodes):
+        img = rng.integers(0, 255, (frames, 88, 200, 3), dtype=np.uint8)
+        bright = img[:, :, :100].mean(axis=(1, 2, 3)) > img[:, :, 100:].mean(axis=(1, 2, 3))
+        write_shard(tmp_path / f"episode_{e:04d}.npz", images=img,
+                    speed_mps=np.full(frames, 5.0), command=np.full(frames, 2),
+                    steer=np.where(bright, 0.5, -0.5), throttle=np.full(frames, 0.4),
+                    brake=np.zeros(frames), episode=np.full(frames, e))
+    return CloningData([tmp_path])
+
+
+def test_cloning_lowers_the_loss_and_touches_only_the_actor(model, tmp_path):
+    data = _shards(tmp_path)
+    assert data.images.shape == (160, 44, 100, 3)
+    np.testing.assert_allclose(data.targets[:, 1], 0.4)
+    idx = np.arange(len(data))
+    with torch.no_grad():
+        before = float(actor_loss(model.policy, *data.batch(idx)))
+    critic = {k: v.clone() for k, v in model.policy.state_dict().items() if k.startswith("vf_")}
+    hist = clone(model.policy, data, epochs=4, batch_size=32, progress=False)
+    with torch.no_grad():
+        after = float(actor_loss(model.policy, *data.batch(idx)))
+    assert after < before
+    assert len(hist["train_loss"]) == 4 and hist["val_frames"] > 0
+    for k, v in critic.items():
+        assert torch.equal(model.policy.state_dict()[k], v), k
+
+
+def test_ppo_checkpoint_resumes_where_it_stopped(model, vec, tmp_path):
+    ckpt, log = tmp_path / "ppo.zip", tmp_path / "episodes.jsonl"
+    train_ppo(model, ckpt, log, time.monotonic() + 20.0, value_warmup_steps=16)
+    assert ckpt.exists() and model.num_timesteps >= 16
+    again = resume(ckpt, vec)
+    assert again.num_timesteps == model.num_timesteps
+    for k, v in model.policy.state_dict().items():
+        assert torch.equal(again.policy.state_dict()[k], v), k
+
+
+def test_log_is_trimmed_to_the_checkpoint_and_the_budget_adds_up(tmp_path):
+    log = tmp_path / "episodes.jsonl"
+    log.write_text("".join(json.dumps({"timesteps": t}) + "\n" for t in (10, 20, 30)))
+    trim_log(log, 20)
+    assert [json.loads(ln)["timesteps"] for ln in log.read_text().splitlines()] == [10, 20]
+    (tmp_path / "budget.json").write_text(json.dumps({"elapsed_s": 600.0}))
+    b = Budget(tmp_path / "budget.json", minutes=30.0)
+    assert b.deadline() - time.monotonic() == pytest.approx(1200.0, abs=5.0)
+    assert b.elapsed() >= 600.0
+
+
+def test_ppo_config_names_the_bad_field():
+    with pytest.raises(ConfigError, match="clip_range=5"):
+        PPOConfig(clip_range=5.0)
