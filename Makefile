@@ -5,6 +5,7 @@
 #   make test      pytest
 #   make run       one closed-loop run of the graph (RUN_ARGS)
 #   make train     train the driver networks
+#   make train-rl  train the RL driver (demos, cloning, PPO; <= 60 min, resumable: RL_ARGS)
 #   make bench     every bench/*.py in turn
 #   make clean     build dirs (keeps .venv)
 
@@ -23,6 +24,7 @@ export PIP_NO_INPUT := 1
 PYTEST    ?= $(PY) -m pytest -q tests
 RUN_ARGS  ?= attack --scenario right_turn --town town_a --driver cil --pattern-family two_lines --objective abs_steer_diff --optimizer bo --budget 30 --warmup 8 --out runs/default-campaign
 TRAIN     ?= $(PY) -m adverse_ros.learning.train_all
+RL_ARGS   ?= --minutes 60
 
 STAMP_VENV     := $(VENV)/.stamp-venv
 STAMP_DEPS     := $(VENV)/.stamp-deps
@@ -33,7 +35,7 @@ SUDO           := $(if $(filter 0,$(shell id -u)),,sudo)
 # Inputs of the adverse_msgs build (its persistent build dir excluded).
 MSGS_SRCS := $(shell find msgs_py -path msgs_py/build -prune -o -type f -print 2>/dev/null)
 
-.PHONY: install test run train bench clean
+.PHONY: install test run train train-rl bench clean
 
 install: $(STAMP_MSGS) $(STAMP_CHROMIUM)
 
@@ -66,6 +68,9 @@ run: install
 
 train: install
 	$(TRAIN)
+
+train-rl: install
+	nice -n 15 $(PY) -m adverse_ros.learning.rl $(RL_ARGS)
 
 bench: install
 	@shopt -s nullglob; for f in bench/*.py; do echo "== $$f"; $(PY) "$$f"; done
