@@ -7,7 +7,8 @@ from pathlib import Path
 from adverse_ros.campaign import HIJACK_COMMANDS, OPTIMIZERS
 from adverse_ros.objectives import OBJECTIVES
 from adverse_ros.patterns import FAMILIES
-from cli.common import choice, episode_args, ros_session, start_graph
+from cli.common import (choice, episode_args, foxglove_arg, ros_session, start_foxglove,
+                        start_graph)
 
 NAME, HELP = "attack", "search for a physical attack (resumable)"
 
@@ -25,6 +26,7 @@ def add_arguments(a) -> None:
     a.add_argument("--hijack-command", type=choice("hijack command", tuple(HIJACK_COMMANDS)),
                    default="left")
     a.add_argument("--out", default=None, help="campaign folder (default runs/<scenario>-...)")
+    foxglove_arg(a)
 
 
 def run(args) -> int:
@@ -44,6 +46,7 @@ def run(args) -> int:
         print(f"graph on ROS_DOMAIN_ID={graph.domain}; campaign folder {out} "
               f"(rerun the same command to resume)", file=sys.stderr)
         start_graph(graph, args.town, args.driver, args.driver_timeout, injector=True)
+        start_foxglove(graph, args.foxglove)
         with ros_session(lambda: AttackerNode(cfg, out)) as node:
             summary = node.run_campaign(guard=graph.check)
     print(summary_table(summary))

@@ -120,3 +120,26 @@ def ros_session(factory):
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+FOXGLOVE_PORT = 8765
+
+
+def port_number(value: str) -> int:
+    if not value.isdigit() or not 1 <= int(value) <= 65535:
+        raise argparse.ArgumentTypeError(f"port must be an integer in [1, 65535], got {value!r}")
+    return int(value)
+
+
+def foxglove_arg(p) -> None:
+    """--foxglove [PORT]: a bridge node serving the graph's topics to Foxglove."""
+    p.add_argument("--foxglove", nargs="?", type=port_number, const=FOXGLOVE_PORT, default=None,
+                   metavar="PORT", help=f"serve the graph's topics live to Foxglove over its "
+                   f"WebSocket protocol (default port {FOXGLOVE_PORT})")
+
+
+def start_foxglove(graph, port: int | None) -> None:
+    """Start the Foxglove bridge node in ``graph`` when a port was asked for."""
+    if port is not None:
+        graph.start("foxglove_bridge_node", port=port)
+        print(f"Foxglove: open connection ws://127.0.0.1:{port}", file=sys.stderr)

@@ -5,7 +5,7 @@ import json
 import sys
 import time
 
-from cli.common import episode_args, ros_session, start_graph
+from cli.common import episode_args, foxglove_arg, ros_session, start_foxglove, start_graph
 
 NAME, HELP = "drive", "run one episode through the real graph"
 JSON_KEYS = ("scenario", "town", "weather", "driver", "frames", "termination", "infraction_class",
@@ -16,6 +16,7 @@ JSON_KEYS = ("scenario", "town", "weather", "driver", "frames", "termination", "
 def add_arguments(p) -> None:
     episode_args(p)
     p.add_argument("--json", action="store_true", help="last stdout line is a JSON summary")
+    foxglove_arg(p)
 
 
 def run(args) -> int:
@@ -27,6 +28,7 @@ def run(args) -> int:
     with Graph(verbose=args.verbose) as graph:
         print(f"graph on ROS_DOMAIN_ID={graph.domain}", file=sys.stderr)
         start_graph(graph, args.town, args.driver, args.driver_timeout)
+        start_foxglove(graph, args.foxglove)
         with ros_session(lambda: rclpy.create_node("mission")) as node:
             client = EpisodeClient(node, guard=graph.check)
             client.wait_ready(timeout_s=90.0)

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import sys
 
-from cli.common import number, ros_session
+from cli.common import foxglove_arg, number, ros_session, start_foxglove
 
 NAME, HELP = "replay", "republish recorded bags (like ros2 bag play --clock)"
 BAG_HELP = "episode .mcap, or a campaign folder (all complete bags, in name order)"
+FOXGLOVE_WAIT_S = 15.0   # [s] for the bridge node to start and subscribe
 
 
 def add_arguments(r) -> None:
@@ -20,6 +21,7 @@ def add_arguments(r) -> None:
     r.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics")
     r.add_argument("--wait-subscribers", type=number("seconds", strict=False), default=0.0,
                    metavar="S", help="[s] before playing, wait up to S for a subscriber on every topic")
+    foxglove_arg(r)
 
 
 def run(args) -> int:
@@ -30,11 +32,14 @@ def run(args) -> int:
     bags = episode_bags(args.bag)
     pace = Pace(None if args.max else args.rate)
     log = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
+    # With a live viewer, wait (bounded) for the bridge's subscriptions so nothing is lost.
+    wait_s = max(args.wait_subscribers, FOXGLOVE_WAIT_S) if args.foxglove else args.wait_subscribers
     with Graph() as graph:
+        start_foxglove(graph, args.foxglove)
         log(f"replay on ROS_DOMAIN_ID={graph.domain} (attach with ROS_DOMAIN_ID={graph.domain} "
             f"ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST); {len(bags)} bag(s), "
             f"{'max speed' if args.max else f'rate {args.rate:g}'}")
         with ros_session(ReplayNode) as node:
-            n, dt = replay(node, bags, pace, args.topics, args.loop, args.wait_subscribers, log)
+            n, dt = replay(node, bags, pace, args.topics, args.loop, wait_s, log)
     print(f"replayed {n} messages from {len(bags)} bag(s) in {dt:.2f} s")
     return 0
