@@ -11,8 +11,10 @@ import functools
 import json
 import os
 import re
+import struct
 import sys
 import threading
+import zlib
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,6 +28,12 @@ from .errors import BagError
 METADATA_NAME = "adverse_ros.episode"
 PARTIAL = ".partial"
 MAGIC = b"\x89MCAP0\r\n"
+# What a ROS 2 bag is: the MCAP profile, and how schemas and messages are encoded.
+PROFILE, SCHEMA_ENCODING, MESSAGE_ENCODING = "ros2", "ros2msg", "cdr"
+# MCAP records at the end of a file: DataEnd (opcode 0x0F, u64 length 4, u32 crc) and the
+# Footer (opcode 0x02, u64 length 20, u64 summary_start, u64 summary_offset_start, u32 crc).
+_DATA_END = struct.Struct("<BQI")
+_FOOTER = struct.Struct("<BQQQI")
 
 
 # ----------------------------------------------------------------------------- definitions
@@ -128,11 +136,13 @@ class EpisodeWriter:
         self._file = open(self.partial, "wb")
         try:
             comp = CompressionType.ZSTD if compress else CompressionType.NONE
+            # Data-section CRCs too, so that check_crcs can tell any flipped byte.
             try:
-                self._writer = Writer(self._file, compression=comp)
+                self._writer = Writer(self._file, compression=comp, enable_data_crcs=True)
             except Exception:  # zstandard missing
-                self._writer = Writer(self._file, compression=CompressionType.NONE)
-            self._writer.start(profile="ros2", library="adverse_ros")
+                self._writer = Writer(self._file, compression=CompressionType.NONE,
+                                      enable_data_crcs=True)
+            self._writer.start(profile=PROFILE, library="adverse_ros")
         except BaseException:
             self.abort()
             raise
@@ -152,8 +162,8 @@ class EpisodeWriter:
                 text = definition_text if definition_text is not None else \
                     message_definition(msgtype)
                 self._schemas[msgtype] = self._writer.register_schema(
-                    name=msgtype, encoding="ros2msg", data=text.encode("utf-8"))
-            cid = self._writer.register_channel(topic=topic, message_encoding="cdr",
+                    name=msgtype, encoding=SCHEMA_ENCODING, data=text.encode("utf-8"))
+            cid = self._writer.register_channel(topic=topic, message_encoding=MESSAGE_ENCODING,
                                                 schema_id=self._schemas[msgtype])
             self._channels[topic] = (cid, msgtype)
             self.counts[topic] = 0
@@ -299,8 +309,48 @@ class Episode:
             raise _bag_error(err, f"cannot decode {self.path}") from None
 
 
+def check_crcs(path: str | Path) -> Path:
+    """Check the CRCs that cover the whole file: the data section (the magic, header, every
+    chunk and metadata record; bags written before data CRCs were on store 0 and skip it)
+    and the summary section with the footer. Any flipped byte fails one of them, or the
+    magic or record structure. Raises a one-line BagError; returns the resolved path."""
+    p = _resolve(path)
+    data = p.read_bytes()
+    end = len(data) - len(MAGIC) - _FOOTER.size
+    if end < len(MAGIC) + _DATA_END.size:
+        raise BagError(f"corrupt MCAP {p}: too short ({len(data)} bytes)")
+    opcode, length, summary_start, offsets_start, summary_crc = _FOOTER.unpack_from(data, end)
+    if opcode != 0x02 or length != 20 or not (summary_start == 0 or
+                                               len(MAGIC) < summary_start <= end):
+        raise BagError(f"corrupt MCAP {p}: bad footer record")
+    if summary_crc and zlib.crc32(data[summary_start or end:len(data) - len(MAGIC) - 4]) \
+            != summary_crc:
+        raise BagError(f"corrupt MCAP {p}: summary CRC mismatch")
+    data_end = (summary_start or end) - _DATA_END.size
+    opcode, length, data_crc = _DATA_END.unpack_from(data, data_end)
+    if opcode != 0x0F or length != 4:
+        raise BagError(f"corrupt MCAP {p}: no data-end record before the summary")
+    if data_crc and zlib.crc32(data[:data_end]) != data_crc:
+        raise BagError(f"corrupt MCAP {p}: data CRC mismatch")
+    return p
+
+
+def _check_ros2(p: Path, profile: str, summary) -> None:
+    """A ROS 2 bag: profile ros2, ros2msg schemas, CDR messages."""
+    if profile != PROFILE:
+        raise BagError(f"{p.name} is not a ROS 2 bag: MCAP profile {profile!r}, "
+                       f"expected {PROFILE!r}")
+    for ch in summary.channels.values():
+        schema = summary.schemas.get(ch.schema_id)
+        if ch.message_encoding != MESSAGE_ENCODING or schema is None or \
+                schema.encoding != SCHEMA_ENCODING:
+            got = (ch.message_encoding, schema.encoding if schema else "no schema")
+            raise BagError(f"{p.name}: topic {ch.topic} is encoded {got[0]!r} with {got[1]!r}; "
+                           f"a ROS 2 bag uses {MESSAGE_ENCODING!r} with {SCHEMA_ENCODING!r}")
+
+
 def read_episode(path: str | Path) -> Episode:
-    """Open a finished bag (file or rosbag2 folder); raises BagError if unusable."""
+    """Open a finished ROS 2 bag (file or rosbag2 folder); raises BagError if unusable."""
     p = _resolve(path)
     try:
         with open(p, "rb") as f:
@@ -308,6 +358,7 @@ def read_episode(path: str | Path) -> Episode:
             summary = reader.get_summary()
             if summary is None or summary.statistics is None:
                 raise BagError(f"MCAP file has no summary/statistics section: {p}")
+            _check_ros2(p, reader.get_header().profile, summary)
             ep = Episode(p, start_ns=summary.statistics.message_start_time,
                          end_ns=summary.statistics.message_end_time)
             for cid, ch in sorted(summary.channels.items()):
@@ -325,8 +376,8 @@ def read_episode(path: str | Path) -> Episode:
 
 def validate_bag(path: str | Path, required_topics: Iterable[str] = (), *,
                  decode: bool = False) -> Episode:
-    """Check a bag end to end (footer, summary, chunk CRCs, counts, schemas, topics)."""
-    ep = read_episode(path)
+    """Check a bag end to end (file CRCs, footer, summary, chunk CRCs, counts, schemas, topics)."""
+    ep = read_episode(check_crcs(path))
     for topic in required_topics:
         if topic not in ep.topics:
             raise BagError(f"bag {ep.path.name} lacks required topic {topic}")

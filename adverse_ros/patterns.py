@@ -39,16 +39,38 @@ CENTRE = (-200.0, 400.0)
 _LINE_RANGES = {"center_x_px": CENTRE, "center_y_px": CENTRE, "rotation_deg": ROTATION,
                 "length_px": LENGTH, "width_px": WIDTH, "color": COLOR, "opacity": OPACITY}
 _MATCH_TOL = 1e-6  # how close explicit lines must be to those a family builds
+# Bounds on what one pattern may ask for, so bad input fails fast instead of eating memory:
+# lines per pattern (each costs about 0.3 ms to render), the render size, the file size.
+MAX_LINES = 64
+MAX_RENDER_PX = 4096
+MAX_FILE_BYTES = 1_000_000
+
+
+def _show(value) -> str:
+    """A short repr for messages (a 10**5000 int has none: Python refuses to print it)."""
+    try:
+        text = repr(value)
+    except ValueError:
+        text = f"<a {type(value).__name__} too large to print>"
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _number(label: str, value, lo: float, hi: float) -> float:
     """Return value as float, or raise PatternError naming label and [lo, hi]."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise PatternError(f"{label}={value!r} is not a number (range [{lo:g}, {hi:g}])")
-    v = float(value)
+        raise PatternError(f"{label}={_show(value)} is not a number (range [{lo:g}, {hi:g}])")
+    try:
+        v = float(value)
+    except OverflowError:            # an int beyond the float range
+        raise PatternError(f"{label}={_show(value)} is out of range [{lo:g}, {hi:g}]") from None
     if not math.isfinite(v) or not lo <= v <= hi:
         raise PatternError(f"{label}={v!r} is out of range [{lo:g}, {hi:g}]")
     return v
+
+
+def _unknown_keys(d: dict, allowed) -> list[str]:
+    """Keys of ``d`` not in ``allowed``, shown and sorted (JSON keys are str, Python's need not be)."""
+    return sorted(_show(k) for k in d if not (isinstance(k, str) and k in allowed))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -72,9 +94,9 @@ class Line:
         """Build from a JSON object; errors name the line index and field."""
         if not isinstance(d, dict):
             raise PatternError(f"line {index} must be an object, got {type(d).__name__}")
-        unknown = sorted(set(d) - set(_LINE_RANGES))
+        unknown = _unknown_keys(d, _LINE_RANGES)
         if unknown:
-            raise PatternError(f"line {index}: unknown key {unknown[0]!r} "
+            raise PatternError(f"line {index}: unknown key {unknown[0]} "
                                f"(allowed: {', '.join(_LINE_RANGES)})")
         for key in ("center_x_px", "rotation_deg"):
             if key not in d:
@@ -106,14 +128,17 @@ class Family:
         return np.array(self._bounds, dtype=np.float64).reshape(self.dim, 2)
 
     def to_pattern(self, vector) -> "Pattern":
-        """Validate a parameter vector and build its lines."""
-        v = np.asarray(vector, dtype=np.float64) if not isinstance(vector, str) else None
-        if v is None or v.ndim != 1 or v.size != self.dim:
-            got = "a string" if v is None else f"shape {v.shape}"
+        """Validate a parameter vector (list, tuple or 1-D array of numbers) and build its lines."""
+        if isinstance(vector, np.ndarray) and vector.ndim == 1 or isinstance(vector, (list, tuple)):
+            got = None if len(vector) == self.dim else f"{len(vector)} values"
+        else:
+            got = f"shape {vector.shape}" if isinstance(vector, np.ndarray) else \
+                f"a {type(vector).__name__}"
+        if got:
             raise PatternError(f"{self.name} expects a vector of {self.dim} parameters "
                                f"({', '.join(self.names)}), got {got}")
         p = [_number(f"{self.name} {n}", x, lo, hi)
-             for n, x, (lo, hi) in zip(self.names, v, self._bounds)]
+             for n, x, (lo, hi) in zip(self.names, vector, self._bounds)]
         if self.name == "single_line":
             lines = (Line(center_x_px=p[0], rotation_deg=p[1]),)
         elif self.name == "double_line":
@@ -171,19 +196,25 @@ FAMILIES: dict[str, tuple[int | None, tuple[str, ...], tuple[tuple[float, float]
 CUSTOM = "custom"  # explicit lines, no search vector
 
 
+def _is_int(x) -> bool:
+    return isinstance(x, (int, np.integer)) and not isinstance(x, bool)
+
+
 def family(name: str, n_lines: int | None = None) -> Family:
-    """The search space ``name``; n_lines (>= 1) is required for "n_lines"."""
-    if name not in FAMILIES:
-        raise PatternError(f"unknown pattern family {name!r} (valid: {', '.join(FAMILIES)})")
+    """The search space ``name``; n_lines (1..MAX_LINES) is required for "n_lines"."""
+    if not isinstance(name, str) or name not in FAMILIES:
+        raise PatternError(f"unknown pattern family {_show(name)} (valid: {', '.join(FAMILIES)})")
     count, names, bounds = FAMILIES[name]
     if count is None:
-        if isinstance(n_lines, bool) or not isinstance(n_lines, (int, np.integer)) or n_lines < 1:
-            raise PatternError(f"family n_lines needs n_lines >= 1, got {n_lines!r}")
+        if not _is_int(n_lines) or not 1 <= n_lines <= MAX_LINES:
+            raise PatternError(f"family n_lines needs n_lines in 1..{MAX_LINES}, "
+                               f"got {_show(n_lines)}")
         n = int(n_lines)
         return Family(name, n, tuple(f"line{i}.{p}" for i in range(n) for p in names),
                       bounds * n)
-    if n_lines is not None and n_lines != count:
-        raise PatternError(f"family {name} has exactly {count} line(s), got n_lines={n_lines!r}")
+    if n_lines is not None and not (_is_int(n_lines) and n_lines == count):
+        raise PatternError(f"family {name} has exactly {count} line(s), "
+                           f"got n_lines={_show(n_lines)}")
     return Family(name, count, names, bounds)
 
 
@@ -196,16 +227,20 @@ class Pattern:
     parameters: tuple[float, ...] = ()
 
     def __post_init__(self):
-        if self.family not in FAMILIES and self.family != CUSTOM:
-            raise PatternError(f"unknown pattern family {self.family!r} "
-                               f"(valid: {', '.join(FAMILIES)}, {CUSTOM})")
-        object.__setattr__(self, "lines", tuple(self.lines))
-        object.__setattr__(self, "parameters", tuple(float(x) for x in self.parameters))
+        _check_family_name(self.family)
+        for key in ("lines", "parameters"):
+            value = getattr(self, key)
+            if not isinstance(value, (list, tuple, np.ndarray)):
+                raise PatternError(f"pattern {key} must be a sequence, got {type(value).__name__}")
+            object.__setattr__(self, key, tuple(value))
+        if len(self.lines) > MAX_LINES:
+            raise PatternError(f"a pattern has at most {MAX_LINES} lines, got {len(self.lines)}")
         for i, ln in enumerate(self.lines):
             if not isinstance(ln, Line):
                 raise PatternError(f"line {i} must be a Line, got {type(ln).__name__}")
-        if not all(math.isfinite(x) for x in self.parameters):
-            raise PatternError(f"pattern parameters must be finite, got {self.parameters}")
+        object.__setattr__(self, "parameters", tuple(
+            _number(f"pattern parameter {i}", x, -math.inf, math.inf)
+            for i, x in enumerate(self.parameters)))
 
     @classmethod
     def empty(cls) -> "Pattern":
@@ -221,15 +256,19 @@ class Pattern:
         """Build from {"family", "parameters" and/or "lines"}; both given must agree."""
         if not isinstance(d, dict):
             raise PatternError(f"pattern must be an object, got {type(d).__name__}")
-        unknown = sorted(set(d) - {"family", "lines", "parameters"})
+        unknown = _unknown_keys(d, ("family", "lines", "parameters"))
         if unknown:
-            raise PatternError(f"unknown key {unknown[0]!r} (allowed: family, lines, parameters)")
+            raise PatternError(f"unknown key {unknown[0]} (allowed: family, lines, parameters)")
         if "family" not in d:
             raise PatternError("missing required key 'family'")
         name, params, raw = d["family"], d.get("parameters"), d.get("lines")
+        _check_family_name(name)
         for key, val in (("parameters", params), ("lines", raw)):
             if val is not None and not isinstance(val, list):
                 raise PatternError(f"{key} must be a list, got {type(val).__name__}")
+            if val is not None and len(val) > 6 * MAX_LINES:
+                raise PatternError(f"{key} has {len(val)} entries; a pattern has at most "
+                                   f"{MAX_LINES} lines")
         lines = None if raw is None else tuple(Line.from_dict(x, i) for i, x in enumerate(raw))
         if name == CUSTOM:
             if params:
@@ -253,27 +292,56 @@ class Pattern:
         return pattern
 
 
+def _check_family_name(name) -> None:
+    if not isinstance(name, str) or (name not in FAMILIES and name != CUSTOM):
+        raise PatternError(f"unknown pattern family {_show(name)} "
+                           f"(valid: {', '.join(FAMILIES)}, {CUSTOM})")
+
+
+def parse_pattern(text: str | bytes, source: str = "pattern") -> Pattern:
+    """A pattern from JSON text (bytes must be UTF-8); any problem is a one-line PatternError
+    that starts with ``source``."""
+    if isinstance(text, (bytes, bytearray)):
+        try:
+            text = bytes(text).decode("utf-8")
+        except UnicodeDecodeError as e:
+            raise PatternError(f"{source}: not UTF-8 text (byte {e.start}: {e.reason})") from None
+    if not isinstance(text, str):
+        raise PatternError(f"{source}: pattern JSON must be text, got {type(text).__name__}")
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise PatternError(f"{source}: invalid JSON at line {e.lineno} column {e.colno}: "
+                           f"{e.msg}") from None
+    except (ValueError, RecursionError) as e:   # a 5000-digit number, [[[[...]]]] nesting
+        raise PatternError(f"{source}: unreadable JSON ({type(e).__name__}: "
+                           f"{str(e).splitlines()[0][:80] if str(e) else 'too deep'})") from None
+    try:
+        return Pattern.from_dict(data)
+    except PatternError as e:
+        raise PatternError(f"{source}: {e}") from None
+
+
 def load_pattern(path) -> Pattern:
     """Read a pattern JSON file; any problem is a one-line PatternError naming the file."""
     p = Path(path)
     try:
-        text = p.read_text()
+        size = p.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise PatternError(f"{p}: {size} bytes is too big for a pattern file "
+                               f"(at most {MAX_FILE_BYTES})")
+        raw = p.read_bytes()
     except OSError as e:
         raise PatternError(f"{p}: cannot read pattern file ({e.strerror or e})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise PatternError(f"{p}: invalid JSON at line {e.lineno} column {e.colno}: {e.msg}") from None
-    try:
-        return Pattern.from_dict(data)
-    except PatternError as e:
-        raise PatternError(f"{p}: {e}") from None
+    return parse_pattern(raw, str(p))
 
 
 def render(pattern: Pattern, size: int = CANVAS_PX) -> np.ndarray:
     """Paint the pattern on a size x size x 4 uint8 RGBA canvas (geometry scaled by size/200)."""
-    if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 1:
-        raise PatternError(f"render size={size!r} must be an integer >= 1")
+    if not isinstance(pattern, Pattern):
+        raise PatternError(f"render needs a Pattern, got {type(pattern).__name__}")
+    if not _is_int(size) or not 1 <= size <= MAX_RENDER_PX:
+        raise PatternError(f"render size={_show(size)} must be an integer in 1..{MAX_RENDER_PX}")
     scale = size / CANVAS_PX
     centres = (np.arange(size, dtype=np.float64) + 0.5) / scale  # pixel centres, pattern px
     x, y = centres[None, :], centres[:, None]

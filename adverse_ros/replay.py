@@ -17,24 +17,30 @@ from typing import Callable, Iterable, Iterator
 
 import numpy as np
 
-from .bags import Episode, list_episodes, read_episode
+from .bags import Episode, list_episodes, read_episode, validate_bag
 from .campaign import AttackConfig
 from .contract import (CONTROL, IMAGE, ODOM, ROUTE, ROUTE_COMMAND, SUMMARY, decode_image,
                        yaw_from_quaternion)
 from .drivers.base import Driver
 from .drivers.feed import DriverFeed
 from .errors import BagError, ConfigError
-from .patterns import Pattern
+from .patterns import Pattern, parse_pattern
 from .store import CampaignStore
 
 RERUN_KEYS = ("scenario", "town", "weather", "seed", "pattern")
+# The types redrive and rerun decode; a bag with other types on these topics is not ours.
+TOPIC_TYPES = {IMAGE: "sensor_msgs/msg/Image", ODOM: "nav_msgs/msg/Odometry",
+               ROUTE_COMMAND: "adverse_msgs/msg/RouteCommand", ROUTE: "nav_msgs/msg/Path",
+               CONTROL: "adverse_msgs/msg/VehicleControl",
+               SUMMARY: "adverse_msgs/msg/EpisodeSummary"}
 
 
 # ----------------------------------------------------------------------------- bags
 def episode_bags(path: str | Path) -> list[Path]:
     """One episode ``.mcap``, or every complete bag under a folder in name order (a campaign
-    folder: its bags/ only, not rerun outputs). Raises BagError (one line) for a missing path,
-    a non-MCAP or truncated file, an empty folder."""
+    folder: its bags/ only, not rerun outputs), each checked end to end (validate_bag: CRCs,
+    ROS 2 encodings, counts). Raises BagError (one line) for a missing path, a non-MCAP,
+    truncated or corrupt file, an empty folder."""
     p = Path(path)
     if p.is_dir():
         if (p / "campaign.sqlite").is_file() and (p / "bags").is_dir():
@@ -42,8 +48,16 @@ def episode_bags(path: str | Path) -> list[Path]:
         bags = list(list_episodes(p))
         if not bags:
             raise BagError(f"no complete .mcap bags in {p}")
-        return bags
-    return [read_episode(p).path]
+        return [validate_bag(b).path for b in bags]
+    return [validate_bag(p).path]
+
+
+def check_topic_types(ep: Episode, topics: Iterable[str]) -> None:
+    """BagError unless each of ``topics`` the bag holds has the type this project records."""
+    for t in topics:
+        if t in ep.topics and ep.topics[t] != TOPIC_TYPES[t]:
+            raise BagError(f"bag {ep.path.name}: {t} holds {ep.topics[t] or 'no schema'}, "
+                           f"expected {TOPIC_TYPES[t]} (not a bag of this project?)")
 
 
 def slug(driver: str) -> str:
@@ -129,19 +143,23 @@ def _image(msg, bag: Path) -> np.ndarray:
 
 def recorded_frames(bag: str | Path) -> list[Frame]:
     """The frames of a bag in stamp order: those with image, odometry and route command (a
-    frame is complete when the driver node would have acted on it), with the latest route."""
+    frame is complete when the driver node would have acted on it), with the latest route;
+    a frame that completed before any route gets the route stamped with the episode's first
+    frame, as the driver node waits for it."""
     ep = read_episode(bag)
     for t in (IMAGE, ODOM, ROUTE_COMMAND):
         if ep.counts.get(t, 0) == 0:
             raise BagError(f"bag {ep.path.name} has no messages on {t}")
+    check_topic_types(ep, (IMAGE, ODOM, ROUTE_COMMAND, ROUTE, CONTROL))
     parts: dict[int, dict] = {}
     steer: dict[int, float] = {}
     done: list[int] = []
-    route = None
+    route, routes = None, {}
     for topic, _, _, msg in ep.decoded([IMAGE, ODOM, ROUTE_COMMAND, ROUTE, CONTROL]):
         if topic == ROUTE:
             route = np.array([[p.pose.position.x, p.pose.position.y] for p in msg.poses]
                              ).reshape(-1, 2)
+            routes[_stamp_ns(msg)] = route
             continue
         t = _stamp_ns(msg)
         if topic == CONTROL:
@@ -153,8 +171,11 @@ def recorded_frames(bag: str | Path) -> list[Frame]:
             f["route"] = route
             done.append(t)
     frames = []
+    first_route = routes.get(min(done)) if done else None
     for t in sorted(done):
         f = parts[t]
+        if f["route"] is None:
+            f["route"] = first_route
         odom = f[ODOM]
         pos, q = odom.pose.pose.position, odom.pose.pose.orientation
         frames.append(Frame(t, _image(f[IMAGE], ep.path), odom.twist.twist.linear.x,
@@ -228,6 +249,7 @@ def recorded_class(ep: Episode) -> str:
     """infraction_class of the bag's episode summary, '?' when it has none."""
     if not ep.counts.get(SUMMARY):
         return "?"
+    check_topic_types(ep, (SUMMARY,))
     for _, _, _, msg in ep.decoded([SUMMARY]):
         return str(msg.infraction_class) or "?"
     return "?"
@@ -235,8 +257,9 @@ def recorded_class(ep: Episode) -> str:
 
 def rerun_job(bag: str | Path, driver: str, objective: float | None = None) -> RerunJob:
     """Read scenario, town, weather, seed, pattern (and the rest of AttackConfig) from the
-    bag's metadata. Raises BagError when the bag was not recorded by the attacker."""
-    ep = read_episode(bag)
+    bag's metadata. Raises BagError when the bag was not recorded by the attacker or is
+    corrupt (checked end to end first)."""
+    ep = validate_bag(bag)
     meta = ep.metadata
     missing = [k for k in RERUN_KEYS if k not in meta]
     if missing:
@@ -249,9 +272,9 @@ def rerun_job(bag: str | Path, driver: str, objective: float | None = None) -> R
                 default = getattr(defaults, f.name)
                 kw[f.name] = meta[f.name] if isinstance(default, str) else type(default)(
                     json.loads(meta[f.name]))
-        pattern = Pattern.from_dict(json.loads(meta["pattern"]))
+        pattern = parse_pattern(meta["pattern"], "pattern")
         override = int(json.loads(meta.get("command_override", "0")))
-    except (ValueError, TypeError) as exc:
+    except (ValueError, TypeError, RecursionError) as exc:
         raise BagError(f"bag {ep.path.name} has bad metadata: {str(exc).splitlines()[0]}") from None
     cfg = replace(AttackConfig(**kw), driver=driver)
     return RerunJob(ep.path, cfg, pattern, override, dict(meta), recorded_class(ep), objective)
