@@ -2,7 +2,7 @@
 
 Each subcommand module has NAME, HELP, ``add_arguments(parser)`` and ``run(args) -> int``.
 ``main`` parses, dispatches, and turns every error into one line and an exit status:
-2 for a bad command line, 1 for a failure, 130 for Ctrl-C.
+2 for a bad command line, 1 for a failure, 130 for Ctrl-C (ADVERSE_ROS_DEBUG=1: tracebacks).
 """
 from __future__ import annotations
 
@@ -45,11 +45,25 @@ def main(argv=None) -> int:
     command = {mod.NAME: mod.run for mod in SUBCOMMANDS}[args.cmd]
     try:
         return command(args)
-    except KeyboardInterrupt:
-        if os.environ.get("ADVERSE_ROS_DEBUG"):
+    except BaseException as exc:  # noqa: B036 - each kind becomes one line and a status
+        if os.environ.get("ADVERSE_ROS_DEBUG") or isinstance(exc, SystemExit):
             raise
-        print("run_graph.py: interrupted; every node stopped", file=sys.stderr)
-        return 130
-    except (AdverseError, RuntimeError) as exc:
-        print(f"run_graph.py: error: {exc}", file=sys.stderr)
-        return 1
+        code, line = error_line(exc)
+        print(f"run_graph.py: {line}", file=sys.stderr)
+        return code
+
+
+def error_line(exc: BaseException) -> tuple[int, str]:
+    """(exit status, one line) for an exception that ended a subcommand. Our own errors and
+    OS errors (a folder that can't be written, ...) are the user's to fix; anything else is
+    a bug in this project, said so, with the way to see the traceback."""
+    if isinstance(exc, KeyboardInterrupt):
+        return 130, "interrupted; every node stopped"
+    text = " ".join(str(exc).split())
+    if isinstance(exc, (AdverseError, RuntimeError)):
+        return 1, f"error: {text}"
+    if isinstance(exc, OSError):
+        where = f": {exc.filename}" if exc.filename else ""
+        return 1, f"error: {exc.strerror or text}{where}"
+    return 1, (f"internal error (a bug; ADVERSE_ROS_DEBUG=1 shows the traceback): "
+               f"{type(exc).__name__}: {text}")
