@@ -20,6 +20,7 @@ way the attack pushed.
 from __future__ import annotations
 
 import copy
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -81,7 +82,9 @@ def deconvnet(model: CIL, image: np.ndarray, layer: int = DECONV_LAYER,
         raise ConfigError(f"top={top} must be >= 1")
     probe = _TopActivations(_probe(model).conv[:layer], top)
     x = to_tensor(prepare_image(image)[None]).contiguous()
-    rec = Deconvolution(probe).attribute(x, target=0)
+    with warnings.catch_warnings():      # captum says it set requires_grad and hooks ReLUs
+        warnings.simplefilter("ignore", UserWarning)
+        rec = Deconvolution(probe).attribute(x, target=0)
     return _normalised(rec[0].abs().sum(0).detach().numpy())
 
 

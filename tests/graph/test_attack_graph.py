@@ -62,6 +62,9 @@ def test_three_episode_campaign_writes_four_complete_bags(tmp_path):
     assert summary[3].scenario == "right_turn" and summary[3].frames == frames
     assert (out / "best_attack_view.png").stat().st_size > 1000
     assert (out / "trajectories.png").stat().st_size > 1000
+    assert f"report: {out / 'report' / 'report.html'}" in r.stdout     # written at the end
+    # Table III of the 3 attacks: the expert drives by ground truth, so every one is safe
+    assert "| safe | 3 / 3 | 100.0 |" in (out / "report" / "summary.md").read_text()
 
 
 def _rows(out):
