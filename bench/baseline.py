@@ -31,7 +31,7 @@ def main() -> int:
     with Graph() as graph:
         graph.start("world_node", driver_name=a.driver, driver_timeout_s=30.0)
         graph.start("driver_node", driver=a.driver, use_sim_time=True)
-        rclpy.init()
+        graph.init_ros()
         node = rclpy.create_node("bench_baseline")
         try:
             client = EpisodeClient(node, graph.check)

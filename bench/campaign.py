@@ -59,7 +59,7 @@ def main() -> int:
         graph.start("world_node", driver_name=a.driver, driver_timeout_s=30.0)
         graph.start("driver_node", driver=a.driver, use_sim_time=True)
         graph.start("pattern_injector_node")
-        rclpy.init()
+        graph.init_ros()
         node = rclpy.create_node("bench_campaign")
         try:
             cfg = AttackConfig(scenario=a.scenario, driver=a.driver, pattern_family=a.family,

@@ -98,7 +98,7 @@ def graph_runner(driver_spec: str, hop_dir: Path | None = None):
     with Graph() as graph:
         start_graph(graph, CASES[0][0], driver_spec, 30.0, world_params=hops[0],
                     driver_params=hops[1])
-        rclpy.init()
+        graph.init_ros()
         node = rclpy.create_node("bench")
         try:
             client = EpisodeClient(node, graph.check)

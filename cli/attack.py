@@ -47,7 +47,7 @@ def run(args) -> int:
               f"(rerun the same command to resume)", file=sys.stderr)
         start_graph(graph, args.town, args.driver, args.driver_timeout, injector=True)
         start_foxglove(graph, args.foxglove)
-        with ros_session(lambda: AttackerNode(cfg, out)) as node:
+        with ros_session(graph, lambda: AttackerNode(cfg, out)) as node:
             summary = node.run_campaign(guard=graph.check)
     print(summary_table(summary))
     store = CampaignStore(f"{out}/campaign.sqlite")

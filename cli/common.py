@@ -105,13 +105,13 @@ def start_graph(graph, town: str, driver: str, timeout_s: float, injector: bool 
 
 
 @contextlib.contextmanager
-def ros_session(factory):
-    """rclpy in this process for one mission node (``factory()``), always shut down.
-    Ctrl-C stays a KeyboardInterrupt (no rclpy signal handler)."""
+def ros_session(graph, factory):
+    """rclpy in this process, on ``graph``'s domain, for one mission node (``factory()``),
+    always shut down. Ctrl-C stays a KeyboardInterrupt (no rclpy signal handler)."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    graph.init_ros(signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
         node = factory()

@@ -29,7 +29,7 @@ def run(args) -> int:
         print(f"graph on ROS_DOMAIN_ID={graph.domain}", file=sys.stderr)
         start_graph(graph, args.town, args.driver, args.driver_timeout)
         start_foxglove(graph, args.foxglove)
-        with ros_session(lambda: rclpy.create_node("mission")) as node:
+        with ros_session(graph, lambda: rclpy.create_node("mission")) as node:
             client = EpisodeClient(node, guard=graph.check)
             client.wait_ready(timeout_s=90.0)
             s = client.run(args.scenario, args.town, args.weather, args.seed)

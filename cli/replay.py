@@ -39,7 +39,7 @@ def run(args) -> int:
         log(f"replay on ROS_DOMAIN_ID={graph.domain} (attach with ROS_DOMAIN_ID={graph.domain} "
             f"ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST); {len(bags)} bag(s), "
             f"{'max speed' if args.max else f'rate {args.rate:g}'}")
-        with ros_session(ReplayNode) as node:
+        with ros_session(graph, ReplayNode) as node:
             n, dt = replay(node, bags, pace, args.topics, args.loop, wait_s, log)
     print(f"replayed {n} messages from {len(bags)} bag(s) in {dt:.2f} s")
     return 0

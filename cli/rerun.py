@@ -42,7 +42,7 @@ def run(args) -> int:
         print(f"rerun on ROS_DOMAIN_ID={graph.domain}: {len(jobs)} episode(s) with driver "
               f"{args.driver}; new bags in {out}", file=sys.stderr)
         start_graph(graph, towns[0], args.driver, args.driver_timeout, injector=True)
-        with ros_session(lambda: rclpy.create_node("rerun")) as node:
+        with ros_session(graph, lambda: rclpy.create_node("rerun")) as node:
             runner = RosEpisodeRunner(node, jobs[0].config, guard=graph.check)
             for job, target in zip(jobs, targets):
                 target.unlink(missing_ok=True)          # a previous rerun of this bag

@@ -22,7 +22,7 @@ def mission(driver: str | None = "expert", injector: bool = False, **world_param
             graph.start("driver_node", driver=driver, use_sim_time=True)
         if injector:
             graph.start("pattern_injector_node")
-        rclpy.init()
+        graph.init_ros()
         node = rclpy.create_node("test_mission")
         try:
             client = EpisodeClient(node, guard=graph.check)
