@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from cli.common import UsageError, choice
+from cli.common import choice
 
 NAME, HELP = "explain", "show the input regions behind the network's steering (Fig. 8)"
 NETWORKS = ("cil", "pilotnet")
@@ -28,12 +28,13 @@ def add_arguments(p) -> None:
 def run(args) -> int:
     import matplotlib.pyplot as plt
 
+    from adverse_ros.errors import BagError
     from adverse_ros.explain import explain_cases, explain_figure
 
     bag = Path(args.bag)
     baseline = Path(args.baseline) if args.baseline else bag.with_name("baseline.mcap")
     if not baseline.is_file():
-        raise UsageError(f"no baseline {baseline}; pass --baseline BAG")
+        raise BagError(f"no baseline {baseline}; pass --baseline BAG")
     cases = explain_cases(bag, baseline, args.driver, args.frames, args.other, args.weights)
     out = Path(args.out) if args.out else bag.parent
     out.mkdir(parents=True, exist_ok=True)
