@@ -5,7 +5,7 @@ import pytest
 
 from adverse_ros.errors import ConfigError
 from adverse_ros.reports import build_report
-from conftest import GRID, make_campaign
+from synthetic_campaigns import GRID, campaigns, make_campaign  # noqa: F401 (fixture)
 
 FIGURES = ["objective", "unique_successes", "surfaces", "histograms", "trajectories",
            "camera_strips", "steering", "explain"]

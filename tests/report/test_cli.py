@@ -2,7 +2,7 @@
 import pytest
 
 from cli import build_parser, main
-from conftest import make_campaign
+from synthetic_campaigns import make_campaign
 
 
 @pytest.fixture(scope="module")

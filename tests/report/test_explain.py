@@ -5,7 +5,7 @@ import pytest
 
 from adverse_ros.errors import ConfigError
 from adverse_ros.explain import deconvnet, explain_cases, load_network, visual_backprop
-from conftest import IN_VIEW, make_campaign
+from synthetic_campaigns import IN_VIEW, make_campaign
 
 METHODS = {"cil": deconvnet, "pilotnet": visual_backprop}
 

@@ -8,10 +8,10 @@ import shutil
 import subprocess
 
 import cv2
-import numpy as np
 import pytest
 
 from adverse_ros.reports import build_report
+from synthetic_campaigns import campaigns  # noqa: F401 (fixture)
 
 WIDTH = 1200                    # [px] window width of both runs, so the layout is the same
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",

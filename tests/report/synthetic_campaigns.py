@@ -1,6 +1,8 @@
 """Synthetic campaigns for the report tests: a real CampaignStore and real MCAP bags (CDR from
 rclpy's serializer, schemas from adverse_ros.bags), with made-up episodes whose numbers the
-tests know. Episodes run along the real town's route of the scenario, so the map fits."""
+tests know. Episodes run along the real town's route of the scenario, so the map fits.
+A module, not a conftest (tests/graph's `from conftest import` must keep finding its own):
+test modules import the ``campaigns`` fixture from here."""
 import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
@@ -88,8 +90,9 @@ GRID = [([0, 0], 0.1, "safe"), ([100, 90], 1.7, "collision"), ([100, 90], 1.7, "
         ([200, 180], 0.2, "safe"), ([0, 180], 0.3, "safe"), ([200, 0], 1.1, "offroad")]
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def campaigns(tmp_path_factory):
+    """Two campaigns of one problem: random and grid over single_line."""
     root = tmp_path_factory.mktemp("campaigns")
     return [make_campaign(root / "random", "random", RANDOM),
             make_campaign(root / "grid", "grid", GRID)]
