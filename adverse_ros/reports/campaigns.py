@@ -3,13 +3,13 @@ traces and camera frames read back from the bags, each bag read at most once."""
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..campaign import trace_from_bag
-from ..errors import BagError, ConfigError
+from ..errors import ConfigError
 from ..objectives import RunTrace
 from ..store import CampaignStore, EpisodeRecord
 from .views import camera_frames
@@ -25,7 +25,6 @@ class CampaignData:
     config: dict
     baseline: EpisodeRecord | None
     attacks: list[EpisodeRecord]
-    _bags: dict = field(default_factory=dict, repr=False)
 
     @property
     def name(self) -> str:
@@ -96,9 +95,3 @@ def load_campaigns(folders) -> list[CampaignData]:
                                   f"report one problem at a time")
     return camps
 
-
-def require_bag(camp: CampaignData, record: EpisodeRecord) -> Path:
-    bag = camp.bag(record)
-    if bag is None:
-        raise BagError(f"{camp.name}: episode {record.role} {record.index} has no bag")
-    return bag
