@@ -26,7 +26,8 @@ class Block:
             raise ImportError('blocked ' + name)
 sys.meta_path.insert(0, Block())
 import adverse_ros
-names = [m.name for m in pkgutil.walk_packages(adverse_ros.__path__, 'adverse_ros.')]
+names = [m.name for m in pkgutil.walk_packages(adverse_ros.__path__, 'adverse_ros.')
+         if not m.name.endswith('.__main__')]      # entry points run when imported
 for n in names:
     importlib.import_module(n)
 print(len(names))
