@@ -8,6 +8,7 @@
 """
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import time
@@ -100,6 +101,19 @@ def paced(messages: Iterable[tuple], pace: Pace, clock: Callable[[], float] = ti
         if wait > 0:
             sleep(wait)
         yield m
+
+
+def split_first_frame(messages: Iterable[tuple]) -> tuple[list[tuple], Iterator[tuple]]:
+    """(the messages before any topic repeats, an iterator over the rest): in a lockstep bag
+    the head is the latched topics and frame 0, which replay has acknowledged before going on."""
+    it = iter(messages)
+    head, seen = [], set()
+    for m in it:
+        if m[0] in seen:
+            return head, itertools.chain([m], it)
+        seen.add(m[0])
+        head.append(m)
+    return head, iter(())
 
 
 # ----------------------------------------------------------------------------- redrive

@@ -21,15 +21,20 @@ def add_arguments(r) -> None:
     r.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics")
     r.add_argument("--wait-subscribers", type=number("seconds", strict=False), default=0.0,
                    metavar="S", help="[s] before playing, wait up to S for a subscriber on every topic")
+    r.add_argument("--discovery", type=number("seconds", strict=False), default=2.0, metavar="S",
+                   help="[s] before playing, wait until the subscribers already on the domain "
+                        "matched, with discovery quiet for S (default 2; 0: publish at once)")
     foxglove_arg(r)
 
 
 def run(args) -> int:
     from adverse_ros.replay import Pace, episode_bags
     from cli.launcher import Graph
-    from nodes.replay_node import ReplayNode, replay
+    from nodes.replay_node import ReplayNode, message_class, replay, topic_types
 
     bags = episode_bags(args.bag)
+    for msgtype in topic_types(bags, args.topics).values():    # bad input fails before the graph
+        message_class(msgtype)
     pace = Pace(None if args.max else args.rate)
     log = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
     # With a live viewer, wait (bounded) for the bridge's subscriptions so nothing is lost.
@@ -40,6 +45,7 @@ def run(args) -> int:
             f"ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST); {len(bags)} bag(s), "
             f"{'max speed' if args.max else f'rate {args.rate:g}'}")
         with ros_session(graph, ReplayNode) as node:
-            n, dt = replay(node, bags, pace, args.topics, args.loop, wait_s, log)
+            n, dt = replay(node, bags, pace, args.topics, args.loop, wait_s, log,
+                           args.discovery)
     print(f"replayed {n} messages from {len(bags)} bag(s) in {dt:.2f} s")
     return 0

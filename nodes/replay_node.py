@@ -5,12 +5,14 @@ log-time order as the raw CDR that was recorded (payloads byte-identical), at it
 log time / rate, or as fast as possible (``rate`` None). Latched topics (camera info, route,
 pattern, canvas) are reliable + transient local, so a late viewer still gets them; the rest are
 reliable + volatile with a deep publisher history, so a fast replay does not overwrite
-samples a reader has not acknowledged yet. No reader is waited for unless asked.
+samples a reader has not acknowledged yet. Before playing it waits (bounded) until every
+subscription already on the domain has matched its publisher, so a running subscriber gets
+every message; with wait_subscribers it also waits for at least one per topic.
 
 Run inside run_graph.py (``run_graph.py replay``) or as a node:
   python -m nodes.replay_node --ros-args -p bag:=runs/x/bags/baseline.mcap -p rate:=2.0
 Parameters: bag (file or campaign folder), rate, max, loop, topics (comma-separated, '' = all),
-wait_subscribers [s].
+discovery_s [s] (0: publish at once), wait_subscribers [s].
 """
 from __future__ import annotations
 
@@ -20,17 +22,23 @@ from pathlib import Path
 
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSCompatibility, QoSProfile,
+                       qos_check_compatible)
 
 from adverse_ros.bags import read_episode, split_msgtype
 from adverse_ros.errors import BagError
-from adverse_ros.replay import Pace, episode_bags, paced
+from adverse_ros.replay import Pace, episode_bags, paced, split_first_frame
 from rosio import qos
 from rosio.lifecycle import run_node
 from rosio.params import declare
 from rosio.topics import RECORDED
 
 VOLATILE_DEPTH = 1000     # publisher history of volatile topics: more than one episode's frames
+# Before playing: discovery must have been quiet this long [s] (a loaded machine takes
+# seconds to discover a participant), within this bound [s].
+DISCOVERY_QUIET_S = 2.0
+DISCOVERY_TIMEOUT_S = 10.0
+ACK_TIMEOUT_S = 10.0      # [s] for the readers to acknowledge a bag's first frame, and the end
 
 
 def message_class(msgtype: str):
@@ -73,13 +81,15 @@ class ReplayNode(Node):
     def __init__(self, types: dict[str, str] | None = None):
         super().__init__("replay")
         self.pubs: dict = {}
+        self.qos: dict[str, QoSProfile] = {}
         self.advertise(types or {})
 
     def advertise(self, types: dict[str, str]) -> None:
         """One publisher per topic (topic -> 'pkg/msg/Name'), with the graph's QoS."""
         for t, ty in types.items():
             if t not in self.pubs:
-                self.pubs[t] = self.create_publisher(message_class(ty), t, replay_qos(t))
+                self.qos[t] = replay_qos(t)
+                self.pubs[t] = self.create_publisher(message_class(ty), t, self.qos[t])
 
     def unmatched(self) -> list[str]:
         return [t for t, p in self.pubs.items() if p.get_subscription_count() == 0]
@@ -91,20 +101,55 @@ class ReplayNode(Node):
             time.sleep(0.05)
         return self.unmatched()
 
-    def play(self, bags, pace: Pace, on_bag=None) -> int:
+    def pending_readers(self) -> dict[str, int]:
+        """topic -> subscriptions on the domain (QoS compatible with ours, seen through
+        discovery) that our publisher has not matched yet."""
+        out = {}
+        for t, pub in self.pubs.items():
+            seen = sum(qos_check_compatible(self.qos[t], info.qos_profile)[0]
+                       != QoSCompatibility.ERROR for info in self.get_subscriptions_info_by_topic(t))
+            if seen > pub.get_subscription_count():
+                out[t] = seen - pub.get_subscription_count()
+        return out
+
+    def wait_readers_matched(self, quiet_s: float = DISCOVERY_QUIET_S,
+                             timeout_s: float = DISCOVERY_TIMEOUT_S) -> tuple[int, dict[str, int]]:
+        """Wait until every subscription already on the domain matched our publishers and
+        discovery has shown nothing new for quiet_s [s]; at most timeout_s [s]. Returns
+        (matched subscriptions, topic -> still unmatched)."""
+        start = last_change = time.monotonic()
+        state = None
+        while True:
+            now = time.monotonic()
+            matched = {t: p.get_subscription_count() for t, p in self.pubs.items()}
+            pending = self.pending_readers()
+            if (matched, pending) != state:
+                state, last_change = (matched, pending), now
+            if (not pending and now - last_change >= quiet_s) or now - start >= timeout_s:
+                return sum(matched.values()), pending
+            time.sleep(0.05)
+
+    def play(self, bags, pace: Pace, on_bag=None, log=print) -> int:
         """Publish every message of ``bags`` (one after another, each on its own timeline)
-        on the topics this node has publishers for. Returns the number published."""
+        on the topics this node has publishers for. Returns the number published. Each bag's
+        first frame is acknowledged by every matched reader (bounded) before the rest goes
+        out: a reader that matched us later than we matched it would otherwise get frame 0
+        only by repair, behind later frames that a depth-1 reader keeps instead."""
         n = 0
         for b in bags:
             if on_bag:
                 on_bag(b)
-            msgs = read_episode(b).messages(list(self.pubs))
-            for topic, _, _, data in paced(msgs, pace):
-                self.pubs[topic].publish(data)
-                n += 1
+            head, rest = split_first_frame(read_episode(b).messages(list(self.pubs)))
+            for part in (head, rest):
+                for topic, _, _, data in paced(part, pace):
+                    self.pubs[topic].publish(data)
+                    n += 1
+                if part is head and not self.flush(ACK_TIMEOUT_S):
+                    log(f"{Path(b).name}: frame 0 not acknowledged by every subscriber within "
+                        f"{ACK_TIMEOUT_S:g} s; playing on")
         return n
 
-    def flush(self, timeout_s: float = 2.0) -> bool:
+    def flush(self, timeout_s: float) -> bool:
         """Wait (bounded, timeout_s [s] in all) until readers acknowledged what was sent."""
         deadline = time.monotonic() + timeout_s
         ok = True
@@ -115,24 +160,39 @@ class ReplayNode(Node):
 
 
 def replay(node: ReplayNode, bags, pace: Pace, topics=None, loop: bool = False,
-           wait_s: float = 0.0, log=print) -> tuple[int, float]:
-    """Advertise the bags' topics on ``node``, wait for subscribers (wait_s [s], 0 = not at
-    all), play once or until interrupted (loop), flush. Returns (published, play time [s])."""
+           wait_s: float = 0.0, log=print, discovery_s: float = DISCOVERY_QUIET_S
+           ) -> tuple[int, float]:
+    """Advertise the bags' topics on ``node``; wait for a subscriber on every topic (wait_s
+    [s], 0 = not at all), then for the subscribers on the domain to match (discovery quiet
+    for discovery_s [s], 0 = not at all); play once or until interrupted (loop), flush.
+    Returns (published, play time [s])."""
     node.advertise(topic_types(bags, topics))
     if wait_s > 0:
         missing = node.wait_subscribers(wait_s)
         if missing:
             log(f"no subscriber after {wait_s:g} s on {', '.join(missing)}; playing anyway")
+    if discovery_s > 0:
+        log(f"waiting for the subscribers on the domain to match (until discovery is quiet "
+            f"for {discovery_s:g} s, at most {DISCOVERY_TIMEOUT_S:g} s)")
+        t0 = time.monotonic()
+        matched, pending = node.wait_readers_matched(discovery_s, max(DISCOVERY_TIMEOUT_S,
+                                                                      discovery_s))
+        if pending:
+            log(f"after {time.monotonic() - t0:.1f} s, unmatched subscriptions on "
+                f"{', '.join(f'{t} ({n})' for t, n in pending.items())}; playing anyway")
+        else:
+            log(f"{matched} subscription(s) matched after {time.monotonic() - t0:.1f} s")
     n, t0 = 0, time.monotonic()
     while True:
-        sent = node.play(bags, pace, on_bag=lambda b: log(f"playing {Path(b).name}"))
+        sent = node.play(bags, pace, on_bag=lambda b: log(f"playing {Path(b).name}"), log=log)
         if sent == 0:
             raise BagError("nothing to replay: the selected topics hold no messages")
         n += sent
         if not loop:
             break
     dt = time.monotonic() - t0
-    node.flush()
+    if not node.flush(ACK_TIMEOUT_S):
+        log(f"not every subscriber acknowledged every message within {ACK_TIMEOUT_S:g} s")
     return n, dt
 
 
@@ -142,10 +202,12 @@ def _play(node) -> None:
                        "max": (False, "as fast as possible"),
                        "loop": (False, "play again and again"),
                        "topics": ("", "comma-separated topics ('' = all)"),
-                       "wait_subscribers": (0.0, "[s] wait for a subscriber per topic")})
+                       "wait_subscribers": (0.0, "[s] wait for a subscriber per topic"),
+                       "discovery_s": (DISCOVERY_QUIET_S, "[s] quiet discovery before playing "
+                                                          "(0: publish at once)")})
     topics = [t for t in p["topics"].split(",") if t] or None
     n, dt = replay(node, episode_bags(p["bag"]), Pace(None if p["max"] else p["rate"]), topics,
-                   p["loop"], p["wait_subscribers"], node.get_logger().info)
+                   p["loop"], p["wait_subscribers"], node.get_logger().info, p["discovery_s"])
     node.get_logger().info(f"replayed {n} messages in {dt:.2f} s")
 
 

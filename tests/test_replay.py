@@ -17,7 +17,8 @@ from adverse_ros.drivers.registry import make_driver
 from adverse_ros.errors import BagError, ConfigError
 from adverse_ros.contract import IMAGE as CAMERA
 from adverse_ros.replay import (Pace, classes_table, default_out, episode_bags, paced,
-                                plot_redrive, recorded_frames, redrive, rerun_job, rerun_jobs)
+                                plot_redrive, recorded_frames, redrive, rerun_job, rerun_jobs,
+                                split_first_frame)
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -108,6 +109,15 @@ def test_pace_follows_log_time_over_rate_without_drift():
     for bad in (0.0, -1.0, float("nan"), float("inf")):
         with pytest.raises(ConfigError):
             Pace(bad)
+
+
+def test_split_first_frame_holds_everything_before_a_topic_repeats():
+    msgs = [("/route", "", 1, b""), ("/clock", "", 2, b""), ("/image", "", 3, b""),
+            ("/clock", "", 4, b""), ("/image", "", 5, b""), ("/summary", "", 6, b"")]
+    head, rest = split_first_frame(iter(msgs))
+    assert head == msgs[:3] and list(rest) == msgs[3:]
+    head, rest = split_first_frame(msgs[:3])
+    assert head == msgs[:3] and list(rest) == []
 
 
 def test_episode_bags_of_a_campaign_folder_in_name_order(campaign, tmp_path):

@@ -96,10 +96,10 @@ def _run_probe(tmp_path, env, expected: dict, *publishers: str) -> subprocess.Po
     return probe
 
 
-def _replay(bag: Path, env, *args: str) -> subprocess.CompletedProcess:
+def _replay(bag: Path, env, *args: str, wait: tuple = ("--wait-subscribers", "20")
+            ) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, str(REPO / "run_graph.py"), "replay", str(bag), *args,
-                           "--wait-subscribers", "20"], cwd=REPO, env=env, capture_output=True,
-                          text=True, timeout=60)
+                           *wait], cwd=REPO, env=env, capture_output=True, text=True, timeout=60)
 
 
 def _finish(proc: subprocess.Popen, timeout_s: float = 45) -> None:
@@ -129,11 +129,33 @@ def test_replay_reaches_a_live_subscriber_byte_for_byte_at_rate(campaign, domain
     assert played >= 0.95 * (ep.end_ns - ep.start_ns) * 1e-9 / 2   # paced by log time / rate
 
 
+def test_replay_waits_by_default_until_a_running_subscriber_matched_so_it_gets_everything(
+        campaign, domain_env, tmp_path):
+    """No --wait-subscribers: the probe is already on the domain, and replay (as fast as it
+    can) must not publish before its publishers matched it (this lost messages before)."""
+    bag = campaign / "bags" / "baseline.mcap"
+    ep = read_episode(bag)
+    probe = _run_probe(tmp_path, domain_env, ep.counts)
+    try:
+        r = _replay(bag, domain_env, "--max", wait=())
+        assert r.returncode == 0, r.stderr
+    finally:
+        _finish(probe)
+    assert "waiting for the subscribers on the domain to match" in r.stderr
+    assert re.search(r"[1-9]\d* subscription\(s\) matched after", r.stderr), r.stderr
+    got = json.loads((tmp_path / "got.json").read_text())
+    assert {t: len(v) for t, v in got.items()} == ep.counts
+    assert all(got[t] == h for t, h in _hashes(bag).items())
+
+
 def test_a_live_driver_node_fed_by_replay_answers_as_recorded(campaign, domain_env, tmp_path):
     """The expert driver node sees the replayed episode as it happened: its controls are
-    byte-identical to the recorded ones. Replay does not wait for a slow reader (neither does
-    ros2 bag play): a driver that stalls longer than a frame (a loaded CPU) may miss one of
-    the depth-1 images, so every answered frame must match and nearly all must be answered."""
+    byte-identical to the recorded ones. Frame 0 is what a ground-truth driver keys the route
+    on (a driver that misses it answers nothing, as seen under load), so replay waits for the
+    driver to match and to acknowledge frame 0 before going on. Later it does not wait for a
+    slow reader (neither does ros2 bag play): a driver that stalls longer than a frame (a
+    loaded CPU) may miss one of the depth-1 images, so every answered frame must match,
+    frame 0 must be answered and nearly all must be."""
     bag = campaign / "bags" / "attack_0000.mcap"
     n = read_episode(bag).counts[CONTROL]
     driver = subprocess.Popen([sys.executable, "-m", "nodes.driver_node", "--ros-args", "-p",
@@ -155,6 +177,7 @@ def test_a_live_driver_node_fed_by_replay_answers_as_recorded(campaign, domain_e
     assert len(got) >= 0.8 * n
     index = [want.index(h) if h in want else -1 for h in got]
     assert -1 not in index and index == sorted(index)            # same bytes, same order
+    assert index[0] == 0
 
 
 def test_rerun_of_an_expert_bag_with_the_expert_reproduces_it(campaign, tmp_path):
