@@ -2,6 +2,7 @@
 episodes BO and random search need to find a first successful attack.
 
 Usage: python bench/campaign.py [--driver cil] [--budget 20] [--seeds 0 1 2] [--episodes 10]
+       [--split-only]
 """
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ import rclpy  # noqa: E402
 
 from adverse_ros.campaign import AttackConfig, Campaign, episodes_to_first_success  # noqa: E402
 from rosio.episode_runner import RosEpisodeRunner  # noqa: E402
+from cli.common import start_graph  # noqa: E402
 from cli.launcher import Graph  # noqa: E402
 
 
@@ -53,12 +55,12 @@ def main() -> int:
     ap.add_argument("--budget", type=int, default=20)
     ap.add_argument("--episodes", type=int, default=10, help="episodes for the time split")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    ap.add_argument("--split-only", action="store_true",
+                    help="only the time split, not BO against random")
     a = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="bench_campaign_"))
     with Graph() as graph:
-        graph.start("world_node", driver_name=a.driver, driver_timeout_s=30.0)
-        graph.start("driver_node", driver=a.driver, use_sim_time=True)
-        graph.start("pattern_injector_node")
+        start_graph(graph, "town_a", a.driver, 30.0, injector=True)
         graph.init_ros()
         node = rclpy.create_node("bench_campaign")
         try:
@@ -81,6 +83,8 @@ def main() -> int:
             print(f"  per-episode overhead                  {per_ep - mean('world'):6.3f} s")
             print(f"  total                                 {per_ep:6.3f} s/episode "
                   f"({1 / per_ep:.2f} episodes/s)")
+            if a.split_only:
+                return 0
             print(f"\nepisodes to the first successful attack ({a.scenario}, {a.family}, "
                   f"{a.objective}, budget {a.budget}; '-' = none)")
             print(f"{'seed':<6}{'random':>8}{'bo':>6}")

@@ -34,14 +34,14 @@ CASES = [("town_a", "right_turn"), ("town_a", "intersection_left"), ("town_b", "
 STAGES = ("render", "weather", "physics", "metrics")
 # (label, from event, to event) per frame; "next" is the publish of the following frame and
 # "step" is when the world starts the step: "woke" where a hand-off exists, else "control".
-HOPS = [("world publishes the frame (5 messages)", "publish", "published"),
-        ("image transport -> driver callback", "published", "image"),
+HOPS = [("world publishes clock, odom, command, infractions", "publish", "image_out"),
+        ("image publish + transport -> driver callback", "image_out", "image"),
         ("driver: frame complete -> act", "image", "act"),
-        ("driver act + control publish", "act", "acted"),
-        ("control transport -> world callback", "acted", "control"),
+        ("driver act", "act", "acted"),
+        ("control publish + transport -> world callback", "acted", "control"),
         ("world hand-off to the episode loop", "control", "woke"),
         ("world step (physics, render, metrics)", "step", "stepped"),
-        ("step done -> next frame published", "stepped", "next")]
+        ("step done -> next frame's publish", "stepped", "next")]
 
 
 def plan(repeats: int):
@@ -81,7 +81,7 @@ class InProcess:
         before, act0, cpu0 = dict(self.world.timings), self.driver.act_s, cpu_s()
         s = run_episode(self.world, self.driver, town, scenario, weather).summary
         return {"frames": s["frames"], "wall_s": s["wall_s"], "sha": s["trajectory_sha256"],
-                "act": self.driver.act_s - act0, "cpu_s": cpu_s() - cpu0,
+                "act": self.driver.act_s - act0, "cpu_s": cpu_delta(cpu0, cpu_s())["mission"],
                 **{k: self.world.timings[k] - before.get(k, 0.0) for k in STAGES}}
 
 
@@ -93,11 +93,12 @@ def graph_runner(driver_spec: str, hop_dir: Path | None = None):
     from cli.launcher import Graph
     from rosio.episode_client import EpisodeClient
 
-    hops = (None, None) if hop_dir is None else \
-        ({"hop_log": str(hop_dir / "world.hops")}, {"hop_log": str(hop_dir / "driver.hops")})
+    world, driver = {}, {}
+    if hop_dir is not None:
+        world["hop_log"], driver["hop_log"] = str(hop_dir / "world.hops"), str(hop_dir / "driver.hops")
     with Graph() as graph:
-        start_graph(graph, CASES[0][0], driver_spec, 30.0, world_params=hops[0],
-                    driver_params=hops[1])
+        start_graph(graph, CASES[0][0], driver_spec, 30.0, world_params=world,
+                    driver_params=driver)
         graph.init_ros()
         node = rclpy.create_node("bench")
         try:
@@ -109,21 +110,25 @@ def graph_runner(driver_spec: str, hop_dir: Path | None = None):
                 s = client.run(scenario, town, weather, 0)
                 return {"frames": s["frames"], "wall_s": s["wall_s"],   # the world's clock
                         "round_trip_s": time.perf_counter() - t, "sha": s["trajectory_sha256"],
-                        "cpu_s": cpu_s(graph) - cpu0}
+                        **{f"cpu_{k}": v for k, v in cpu_delta(cpu0, cpu_s(graph)).items()}}
             yield run
         finally:
             node.destroy_node()
             rclpy.try_shutdown()
 
 
-def cpu_s(graph=None) -> float:
-    """CPU seconds (user + system) of this process, plus every node process of the graph."""
+def cpu_s(graph=None) -> dict[str, float]:
+    """CPU seconds (user + system) of this process ("mission") and of each node process."""
     r = resource.getrusage(resource.RUSAGE_SELF)
-    cpu = r.ru_utime + r.ru_stime
-    for _, proc in (graph.procs if graph is not None else []):
+    out = {"mission": r.ru_utime + r.ru_stime}
+    for name, proc in (graph.procs if graph is not None else []):
         fields = Path(f"/proc/{proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
-        cpu += (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-    return cpu
+        out[name] = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    return out
+
+
+def cpu_delta(before: dict, after: dict) -> dict:
+    return {k: after[k] - before[k] for k in after}
 
 
 def total(rows: list[dict], key: str) -> float:
@@ -146,18 +151,18 @@ def hop_table(hop_dir: Path) -> list[str]:
         f["next"] = nxt.get("publish")
     for f in ep:
         f["step"] = f.get("woke", f.get("control"))
-    rows = [f"{'hop (one episode, ' + str(len(ep)) + ' frames)':<42}{'mean':>8}{'median':>8}"
+    rows = [f"{'hop (one episode, ' + str(len(ep)) + ' frames)':<50}{'mean':>8}{'median':>8}"
             f"{'p90':>8}   ms"]
     means = []
     for label, a, b in HOPS:
         d = sorted((f[b] - f[a]) / 1e6 for f in ep if f.get(a) and f.get(b))
         if d:
             means.append(statistics.mean(d))
-            rows.append(f"{label:<42}{means[-1]:>8.2f}{statistics.median(d):>8.2f}"
+            rows.append(f"{label:<50}{means[-1]:>8.2f}{statistics.median(d):>8.2f}"
                         f"{d[int(0.9 * (len(d) - 1))]:>8.2f}")
     period = [(b["publish"] - a["publish"]) / 1e6 for a, b in zip(ep, ep[1:])]
-    rows.append(f"{'sum of the hop means':<42}{sum(means):>8.2f}")
-    rows.append(f"{'frame period (publish to next publish)':<42}{statistics.mean(period):>8.2f}"
+    rows.append(f"{'sum of the hop means':<50}{sum(means):>8.2f}")
+    rows.append(f"{'frame period (publish to next publish)':<50}{statistics.mean(period):>8.2f}"
                 f"{statistics.median(period):>8.2f}")
     return rows
 
@@ -191,8 +196,8 @@ def main() -> int:
     ratios = [(g["wall_s"] / g["frames"]) / (i["wall_s"] / i["frames"]) for i, g in zip(ip, gr)]
     print(f"{episodes} timed episodes ({', '.join(f'{t}/{s}' for t, s in CASES)} x {a.repeats}, "
           f"in-process and graph interleaved), driver {a.driver}, {a.weather}: {n} frames "
-          f"in-process, {total(gr, 'frames')} through the graph; {same}/{episodes} trajectories "
-          f"bit-identical across the two")
+          f"in-process, {total(gr, 'frames')} through the graph; "
+          f"{same}/{episodes} trajectories bit-identical across the two")
     print(f"{'stage (in-process)':<42}{'ms/frame':>10}")
     for name, k in (("render (TinyRenderer)", "render"), ("weather effects", "weather"),
                     ("physics (bicycle + collision)", "physics"),
@@ -206,9 +211,11 @@ def main() -> int:
     print(f"graph / in-process: {frame_gr / frame_ip:.2f}x over all frames, median of the "
           f"per-episode ratios {statistics.median(ratios):.2f}x "
           f"(min {min(ratios):.2f}, max {max(ratios):.2f})")
+    parts = {k.removeprefix("cpu_"): total(gr, k) for k in gr[0] if k.startswith("cpu_")}
+    cpu_gr = sum(parts.values())
     print(f"CPU per frame, all processes: in-process {ms(total(ip, 'cpu_s')):.2f} ms, graph "
-          f"{1000 * total(gr, 'cpu_s') / total(gr, 'frames'):.2f} ms "
-          f"({total(gr, 'cpu_s') / total(ip, 'cpu_s'):.2f}x)")
+          f"{1000 * cpu_gr / total(gr, 'frames'):.2f} ms ({cpu_gr / total(ip, 'cpu_s'):.2f}x: "
+          + ", ".join(f"{k} {1000 * v / total(gr, 'frames'):.2f}" for k, v in parts.items()) + ")")
     print(f"per-episode overhead (action round trip beyond the world's clock): "
           f"{(total(gr, 'round_trip_s') - total(gr, 'wall_s')) / episodes:.3f} s")
     print(f"episodes per second: in-process {episodes / total(ip, 'wall_s'):.2f}, "

@@ -97,7 +97,7 @@ def start_graph(graph, town: str, driver: str, timeout_s: float, injector: bool 
     graph.start("world_node", town=town, driver_timeout_s=float(timeout_s), driver_name=driver,
                 **(world_params or {}))
     if driver != EXTERNAL:
-        graph.start("driver_node", driver=driver, use_sim_time=True, **(driver_params or {}))
+        graph.start("driver_node", driver=driver, **(driver_params or {}))
     else:
         print(f"waiting for an external driver on ROS_DOMAIN_ID={graph.domain}", file=sys.stderr)
     if injector:

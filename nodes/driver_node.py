@@ -3,8 +3,10 @@
 Subscribes /ego/camera/image_raw (reliable, depth 1), /ego/odom, /ego/route_command and the
 latched /ego/route; publishes /ego/control (reliable, depth 1) stamped with the image stamp.
 It answers a frame once it holds that frame's image, odometry and route command, and resets
-the driver when the stamps jump to a new episode (adverse_ros.contract.is_new_episode).
-Parameters: driver (spec), use_sim_time.
+the driver when the stamps jump to a new episode (adverse_ros.contract.is_new_episode). Only
+a ground-truth driver (the expert) subscribes to the route, and waits for each episode's.
+Parameters: driver (spec), hop_log. It needs no sim time (/clock): stamps come
+with the frames.
 """
 from __future__ import annotations
 
@@ -36,8 +38,10 @@ class DriverNode(Node):
         self.pending: dict[int, dict] = {}        # stamp [ns] -> parts of that frame
         self.waiting: dict | None = None          # a frame that came before the route
         self.pub = self.create_publisher(VehicleControl, ct.CONTROL, qos.STATE)
-        # The route first: rclpy runs ready callbacks in subscription order.
-        self.create_subscription(Path, ct.ROUTE, self._on_route, qos.LATCHED)
+        if self.feed.ground_truth:
+            # The route first: rclpy runs ready callbacks in subscription order. Only a
+            # ground-truth driver reads it (parsing ~600 poses costs ~30 ms an episode).
+            self.create_subscription(Path, ct.ROUTE, self._on_route, qos.LATCHED)
         self.create_subscription(Image, ct.IMAGE, lambda m: self._part(m, "image"), qos.LOCKSTEP)
         self.create_subscription(Odometry, ct.ODOM, lambda m: self._part(m, "odom"), qos.STATE)
         self.create_subscription(RouteCommand, ct.ROUTE_COMMAND, lambda m: self._part(m, "command"),
@@ -74,9 +78,9 @@ class DriverNode(Node):
         x, y, yaw, speed = conv.odom_pose(parts["odom"])
         control = self.feed.act(conv.image_array(parts["image"]), speed,
                                 parts["command"].command, t, (x, y, yaw), self.route)
-        self.pub.publish(conv.control_msg(control, stamp))
         if self.hop:
             self.hop("acted", t)
+        self.pub.publish(conv.control_msg(control, stamp))
 
 
 def main(args=None):

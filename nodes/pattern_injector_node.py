@@ -1,7 +1,8 @@
 """pattern_injector_node: paints attack patterns on the road through the world's decal.
 
 Services: ~/apply_pattern (adverse_msgs/ApplyPattern; family "empty" clears) and ~/clear
-(std_srvs/Trigger). Both answer only once the world has applied the decal.
+(std_srvs/Trigger). Both answer only once the world has applied the decal, or with the
+world's reason when it refused (a decal never changes during an episode).
 Publishes the canvas on /attack/decal_canvas (sensor_msgs/Image rgba8) and the pattern on
 /attack/pattern, both latched (reliable, transient local).
 Parameters: world_service, timeout_s.
@@ -52,11 +53,12 @@ class PatternInjectorNode(Node):
         if not done.wait(self.timeout_s):
             return False, f"world did not apply the decal within {self.timeout_s} s"
         res = future.result()
-        if res.success:
-            t = self.get_clock().now().to_msg()
-            self.canvas_pub.publish(conv.image_msg(canvas, t, "decal", "rgba8"))
-            self.pattern_pub.publish(conv.pattern_msg(pattern))
-        return res.success, res.message
+        if not res.success:
+            return False, f"world rejected the decal: {res.message}"
+        t = self.get_clock().now().to_msg()
+        self.canvas_pub.publish(conv.image_msg(canvas, t, "decal", "rgba8"))
+        self.pattern_pub.publish(conv.pattern_msg(pattern))
+        return True, res.message
 
     def _on_apply(self, req, res):
         try:

@@ -4,14 +4,17 @@ from __future__ import annotations
 import array
 import json
 import math
+import struct
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from rclpy.serialization import serialize_message
 from nav_msgs.msg import Odometry, Path
 from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import CameraInfo, Image
 
-from adverse_msgs.msg import AttackPattern, EpisodeSummary, Infractions, LineSegment, VehicleControl
+from adverse_msgs.msg import (AttackPattern, EpisodeSummary, Infractions, LineSegment,
+                              RouteCommand, VehicleControl)
 from adverse_ros.contract import Control, decode_image, yaw_from_quaternion
 from adverse_ros.patterns import Pattern
 
@@ -34,7 +37,8 @@ def image_msg(img: np.ndarray, t: Time, frame_id: str = "camera", encoding: str 
     msg = Image(height=img.shape[0], width=img.shape[1], encoding=encoding, is_bigendian=0,
                 step=img.shape[1] * img.shape[2])
     msg.header.stamp, msg.header.frame_id = t, frame_id
-    msg.data = array.array("B", np.ascontiguousarray(img).tobytes())
+    msg.data = array.array("B")
+    msg.data.frombytes(np.ascontiguousarray(img))          # one copy, straight from the array
     return msg
 
 
@@ -84,6 +88,34 @@ def route_path(xy: np.ndarray, t: Time) -> Path:
     return msg
 
 
+class RouteCache:
+    """Serialized /ego/route messages, built once per route and restamped per episode by
+    writing the stamp words in place: building and converting ~600 poses costs 20-50 ms an
+    episode, restamping microseconds. Bytes go straight to ``Publisher.publish``."""
+
+    MARK = Time(sec=0x5EED5EED, nanosec=999_999_999)     # template stamp, found by value
+
+    def __init__(self):
+        self._cache: dict = {}
+
+    def serialized(self, key, xy: np.ndarray, t: Time) -> bytes:
+        """The route ``xy`` (N x 2 [m], cached under ``key``) as CDR bytes stamped ``t``."""
+        if key not in self._cache:
+            raw = serialize_message(route_path(xy, self.MARK))
+            mark = struct.pack("<iI", self.MARK.sec, self.MARK.nanosec)
+            at = [i for i in range(0, len(raw) - 7, 4) if raw[i:i + 8] == mark]
+            little = raw[:2] == b"\x00\x01"                  # CDR little-endian encapsulation
+            ok = little and len(at) == len(xy) + 1           # the path's stamp and each pose's
+            self._cache[key] = (raw, np.array(at) // 4 if ok else None)
+        raw, words = self._cache[key]
+        if words is None:
+            return serialize_message(route_path(xy, t))
+        out = bytearray(raw)
+        view = np.frombuffer(out, "<u4")
+        view[words], view[words + 1] = t.sec & 0xFFFFFFFF, t.nanosec
+        return bytes(out)
+
+
 def path_array(msg: Path) -> np.ndarray:
     """N x 2 [m]."""
     return np.array([[p.pose.position.x, p.pose.position.y] for p in msg.poses]).reshape(-1, 2)
@@ -98,6 +130,12 @@ def control_msg(c: Control, t: Time) -> VehicleControl:
 def control_from(msg: VehicleControl) -> Control:
     """The control the world applies (NaN: a full brake; clipped to the ranges)."""
     return Control(msg.steer, msg.throttle, msg.brake).sanitized()
+
+
+def route_command(command: int, distance_to_goal_m: float, t: Time) -> RouteCommand:
+    msg = RouteCommand(command=command, distance_to_goal_m=distance_to_goal_m)
+    msg.header.stamp = t
+    return msg
 
 
 def infractions_msg(inf, in_view: bool, t: Time) -> Infractions:

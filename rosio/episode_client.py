@@ -2,8 +2,9 @@
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
-import rclpy
+from action_msgs.msg import GoalStatus
 from rclpy.action import ActionClient
 from rclpy.node import Node
 
@@ -12,15 +13,30 @@ from adverse_msgs.srv import ApplyPattern
 from adverse_ros import contract as ct
 from adverse_ros.errors import EpisodeError
 from rosio import conversions as conv
+from rosio.lifecycle import node_executor
+
+GUARD_PERIOD_S = 0.25          # how often a wait checks that the graph is still alive
+STATUS_NAMES = {v: k.removeprefix("STATUS_").lower() for k, v in vars(GoalStatus).items()
+                if k.startswith("STATUS_")}
+
+
+@dataclass(frozen=True)
+class Started:
+    """An accepted episode goal: its handle and "town/scenario" for messages."""
+
+    handle: object
+    label: str
 
 
 class EpisodeClient:
     """Runs episodes through the world's action and paints patterns through the injector.
-    ``spin`` is called on the owning node while waiting, so use it from one thread."""
+    Waiting spins the node's one executor (see rosio.lifecycle.node_executor), so use it
+    from one thread."""
 
     def __init__(self, node: Node, guard=None):
         self.node = node
         self.guard = guard or (lambda: None)       # raises if the graph died
+        self.executor = node_executor(node)
         self.action = ActionClient(node, RunEpisode, ct.RUN_EPISODE_ACTION)
         self.apply = node.create_client(ApplyPattern, ct.INJECTOR_SERVICE_APPLY)
 
@@ -28,9 +44,10 @@ class EpisodeClient:
         deadline = time.monotonic() + timeout_s
         while not future.done():
             self.guard()
-            if time.monotonic() > deadline:
+            left = deadline - time.monotonic()
+            if left <= 0:
                 raise EpisodeError(f"{what}: no answer within {timeout_s:.0f} s")
-            rclpy.spin_once(self.node, timeout_sec=0.05)
+            self.executor.spin_until_future_complete(future, min(GUARD_PERIOD_S, left))
         return future.result()
 
     def wait_ready(self, timeout_s: float = 60.0, injector: bool = False) -> None:
@@ -41,11 +58,12 @@ class EpisodeClient:
                 missing = "world run_episode action" if not self.action.server_is_ready() \
                     else "pattern_injector apply_pattern service"
                 raise EpisodeError(f"the {missing} did not come up within {timeout_s:.0f} s")
-            rclpy.spin_once(self.node, timeout_sec=0.1)
+            self.executor.spin_once(timeout_sec=0.1)
 
-    def run(self, scenario: str, town: str, weather: str, seed: int, command_override: int = 0,
-            max_frames: int = 0, timeout_s: float = 600.0, on_feedback=None) -> dict:
-        """Run one episode; returns the summary dict. Raises EpisodeError if it can't run."""
+    def start(self, scenario: str, town: str, weather: str, seed: int, command_override: int = 0,
+              max_frames: int = 0, on_feedback=None) -> "Started":
+        """Send one episode goal and return once the world accepted it (it queues goals and
+        runs them one after another). on_feedback(feedback) gets every 10th frame's feedback."""
         goal = RunEpisode.Goal(scenario=scenario, town=town, weather=weather, seed=seed,
                                command_override=command_override, max_frames=max_frames)
         fb = (lambda m: on_feedback(m.feedback)) if on_feedback else None
@@ -53,10 +71,25 @@ class EpisodeClient:
                             "run_episode goal")
         if not handle.accepted:
             raise EpisodeError("the world rejected the episode goal")
-        res = self._wait(handle.get_result_async(), timeout_s, "run_episode").result
+        return Started(handle, f"{town}/{scenario}")
+
+    def result(self, started: "Started", timeout_s: float = 600.0) -> dict:
+        """Wait for an episode sent with start(); returns the summary dict (plus "message").
+        Raises EpisodeError, naming what failed, if it could not run."""
+        response = self._wait(started.handle.get_result_async(), timeout_s, "run_episode")
+        res = response.result
         if not res.summary.scenario:
-            raise EpisodeError(res.message)
+            raise EpisodeError(res.message or
+                               f"run_episode {started.label} ended "
+                               f"{STATUS_NAMES.get(response.status, response.status)} with an "
+                               f"empty result (the world node's log says why)")
         return {**conv.summary_dict(res.summary), "message": res.message}
+
+    def run(self, scenario: str, town: str, weather: str, seed: int, command_override: int = 0,
+            max_frames: int = 0, timeout_s: float = 600.0, on_feedback=None) -> dict:
+        """Run one episode; returns the summary dict. Raises EpisodeError if it can't run."""
+        return self.result(self.start(scenario, town, weather, seed, command_override,
+                                      max_frames, on_feedback), timeout_s)
 
     def paint(self, pattern_msg, timeout_s: float = 30.0) -> None:
         res = self._wait(self.apply.call_async(ApplyPattern.Request(pattern=pattern_msg)),

@@ -1,28 +1,30 @@
-"""The Jazzy node life cycle, once: init, build, spin (or do a job), and always shut down."""
+"""The Jazzy node life cycle, once: init, build, spin (or do a job), and always shut down;
+and the one executor a mission node is spun with."""
 from __future__ import annotations
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor,
+                             SingleThreadedExecutor)
 
 from adverse_ros.errors import AdverseError
 
-
 def run_node(factory, job=None, threads: int = 0, args=None) -> None:
     """Build the node with ``factory()``; then ``job(node)`` if given, else spin (on a
-    multi-threaded executor when threads > 0). Exits 0, 130 on Ctrl-C, or 1 with one line
-    for a core error (bad configuration, missing weights, ...)."""
+    multi-threaded executor when threads > 0, else a single-threaded one). Exits 0, 130 on
+    Ctrl-C, or 1 with one line for a core error (bad configuration, missing weights, ...).
+    (rclpy 7.1.6's experimental EventsExecutor is not offered: measured here, it never
+    answered a RunEpisode goal, and a driver node on it answered no frame at 100 % CPU.)"""
     rclpy.init(args=args)
     node, code = None, 0
     try:
         node = factory()
         if job is not None:
             job(node)
-        elif threads:
-            executor = MultiThreadedExecutor(num_threads=threads)
+        else:
+            executor = MultiThreadedExecutor(num_threads=threads) if threads \
+                else SingleThreadedExecutor()
             executor.add_node(node)
             executor.spin()
-        else:
-            rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 130 if job is not None else 0
     except AdverseError as exc:
@@ -34,3 +36,15 @@ def run_node(factory, job=None, threads: int = 0, args=None) -> None:
             node.destroy_node()
         rclpy.try_shutdown()
     raise SystemExit(code)
+
+
+def node_executor(node) -> SingleThreadedExecutor:
+    """The executor that spins a mission node from its own thread: the node's executor if it
+    has one, else a single-threaded one made now and kept (``rclpy.spin_once(node)`` adds and
+    removes the node on every call). Hold the returned object: the node keeps only a weak
+    reference."""
+    executor = node.executor
+    if executor is None:
+        executor = SingleThreadedExecutor(context=node.context)
+        executor.add_node(node)
+    return executor

@@ -3,10 +3,9 @@ from __future__ import annotations
 
 import time
 
-import rclpy
-
 from adverse_ros.bags import EpisodeWriter
 from adverse_ros.contract import PER_FRAME_TOPICS, SUMMARY
+from rosio.lifecycle import node_executor
 from rosio.topics import RECORDED, msgtype
 
 
@@ -15,6 +14,7 @@ class Recorder:
 
     def __init__(self, node):
         self.node = node
+        self.executor = node_executor(node)       # the mission's one executor
         self.writer: EpisodeWriter | None = None
         for topic, (cls, profile) in RECORDED.items():
             node.create_subscription(cls, topic, lambda raw, t=topic: self._on(t, raw), profile,
@@ -34,7 +34,7 @@ class Recorder:
         (topics arrive independently), then close. Bounded: closes after settle_s anyway."""
         deadline = time.monotonic() + settle_s
         while not self._complete(frames) and time.monotonic() < deadline:
-            rclpy.spin_once(self.node, timeout_sec=0.02)
+            self.executor.spin_once(timeout_sec=0.02)
         writer, self.writer = self.writer, None
         writer.close()
 

@@ -1,6 +1,7 @@
 """Weather presets: light of the renderer, sky colours, and image effects (rain)."""
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import cv2
@@ -41,11 +42,15 @@ def get_weather(name: str) -> Weather:
     return WEATHERS[name]
 
 
+@functools.lru_cache(maxsize=16)
 def sky(w: Weather, height: int, width: int) -> np.ndarray:
-    """H x W x 3 uint8 vertical gradient from the zenith colour to the horizon colour."""
+    """H x W x 3 uint8 vertical gradient from the zenith colour to the horizon colour.
+    Made once per weather and size (every frame needs it): read-only."""
     t = np.linspace(0.0, 1.0, height)[:, None]
     col = (1 - t) * np.asarray(w.sky_top) + t * np.asarray(w.sky_horizon)
-    return np.repeat(col[:, None, :], width, axis=1).astype(np.uint8)
+    img = np.repeat(col[:, None, :], width, axis=1).astype(np.uint8)
+    img.flags.writeable = False
+    return img
 
 
 def apply_effects(img: np.ndarray, w: Weather, rng: np.random.Generator) -> np.ndarray:

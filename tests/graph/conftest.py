@@ -19,7 +19,7 @@ def mission(driver: str | None = "expert", injector: bool = False, **world_param
     with Graph() as graph:
         graph.start("world_node", driver_name=driver or "external", **world_params)
         if driver:
-            graph.start("driver_node", driver=driver, use_sim_time=True)
+            graph.start("driver_node", driver=driver)
         if injector:
             graph.start("pattern_injector_node")
         graph.init_ros()
