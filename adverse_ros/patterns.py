@@ -172,6 +172,10 @@ class Family:
         else:
             v = [x for ln in ls for x in (ln.center_x_px, ln.rotation_deg, ln.length_px,
                                           ln.width_px, ln.color, ln.opacity)]
+        # Recovered from float line geometry, a parameter at a bound (gap 0, position 200) can
+        # land a rounding error outside it: snap those back.
+        v = [min(max(x, lo), hi) if lo - _MATCH_TOL <= x <= hi + _MATCH_TOL else x
+             for x, (lo, hi) in zip(v, self._bounds)]
         # Rebuilding catches everything the vector cannot express (constants, centre row, ...).
         rebuilt = self.to_pattern(v).lines
         for i, (got, want) in enumerate(zip(ls, rebuilt)):

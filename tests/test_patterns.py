@@ -374,6 +374,16 @@ def test_dict_round_trip(name, n):
     assert Pattern.from_dict({"family": d["family"], "parameters": d["parameters"]}) == p
 
 
+@pytest.mark.parametrize("vector", [(0.0, 170.40025442726252, 0.0), (200.0, 33.0, 0.0),
+                                    (188.21130388615467, 97.32182020015661, 100.0)])
+def test_double_line_at_its_bounds_round_trips(vector):
+    """Found by bench/fuzz.py: gap 0 came back as -9e-15 from the lines and was rejected."""
+    fam = family("double_line")
+    pattern = fam.to_pattern(list(vector))
+    assert np.allclose(fam.to_vector(pattern), vector)
+    assert Pattern.from_dict({"family": "double_line", "lines": pattern.to_dict()["lines"]})
+
+
 def test_custom_and_empty_dict_round_trip():
     e = Pattern.empty()
     assert Pattern.from_dict(e.to_dict()) == e
