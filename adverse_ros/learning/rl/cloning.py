@@ -20,6 +20,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from ...contract import COMMAND_NAMES
 from ...drivers.rl import downsample, observation_tensors
 from ..dataset import DemoDataset, augment_image, shard_paths_in, split_by_episode
 
@@ -70,7 +71,10 @@ def clone(policy, data: CloningData, epochs: int = 20, batch_size: int = 128, lr
     weights /= weights.sum()
     params = [*policy.pi_features_extractor.parameters(), *policy.action_net.parameters()]
     opt = torch.optim.Adam(params, lr=lr)
-    hist = {"train_loss": [], "val_loss": [], "frames": len(data), "val_frames": len(va_idx)}
+    codes, counts = np.unique(data.commands, return_counts=True)
+    hist = {"train_loss": [], "val_loss": [], "frames": len(data), "val_frames": len(va_idx),
+            "frames_per_command": {COMMAND_NAMES.get(int(c), str(c)): int(n)
+                                   for c, n in zip(codes, counts)}}
     best, best_state, t0 = float("inf"), None, time.monotonic()
     per_epoch = max(1, len(tr_idx) // batch_size)
     for epoch in range(1, epochs + 1):
@@ -87,9 +91,10 @@ def clone(policy, data: CloningData, epochs: int = 20, batch_size: int = 128, lr
             total += float(loss.detach())
             bar.set_postfix(loss=f"{total / (bar.n + 1):.4f}")
         policy.eval()
-        with torch.no_grad():
+        with torch.no_grad():       # one episode only: no validation, score the training loss
             val = float(np.mean([float(actor_loss(policy, *data.batch(chunk)))
-                                 for chunk in np.array_split(va_idx, max(1, len(va_idx) // 512))]))
+                                 for chunk in np.array_split(va_idx, max(1, len(va_idx) // 512))])
+                        ) if len(va_idx) else total / per_epoch
         hist["train_loss"].append(total / per_epoch)
         hist["val_loss"].append(val)
         print(f"bc epoch {epoch}: train {total / per_epoch:.4f} val {val:.4f}", file=sys.stderr)

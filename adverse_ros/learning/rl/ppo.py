@@ -42,6 +42,7 @@ class EpisodeLog(BaseCallback):
         self.path, self.deadline, self.warmup = path, deadline, value_warmup_steps
         self.bar = None
         self.recent: list[float] = []
+        self.update_t0, self.update_s = None, 0.0     # [s] the last policy update took
 
     def _on_training_start(self) -> None:
         left = max(self.deadline - time.monotonic(), 0.0)
@@ -49,7 +50,12 @@ class EpisodeLog(BaseCallback):
                         dynamic_ncols=True, bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s {postfix}")
         self.t0 = time.monotonic()
 
+    def _on_rollout_start(self) -> None:
+        if self.update_t0 is not None:
+            self.update_s = time.monotonic() - self.update_t0
+
     def _on_rollout_end(self) -> None:
+        self.update_t0 = time.monotonic()
         frozen = self.num_timesteps < self.warmup
         for p in actor_parameters(self.model):
             p.requires_grad_(not frozen)
@@ -71,7 +77,8 @@ class EpisodeLog(BaseCallback):
                                  + (f" return(20) {sum(self.recent) / len(self.recent):.1f}"
                                     if self.recent else "")
                                  + (" [critic warm-up]" if self.num_timesteps < self.warmup else ""))
-        return time.monotonic() < self.deadline
+        # stop while there is still time for the update a finished rollout would start
+        return time.monotonic() + 1.5 * self.update_s < self.deadline
 
     def _on_training_end(self) -> None:
         self.bar.close()

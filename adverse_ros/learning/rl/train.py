@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 import time
@@ -15,7 +16,7 @@ from pathlib import Path
 
 import torch
 
-from ...errors import AdverseError
+from ...errors import AdverseError, ConfigError
 from .. import demonstrations
 from ..training import plot_losses
 from .cloning import CloningData, clone
@@ -44,13 +45,41 @@ class Budget:
         self.path.write_text(json.dumps({"elapsed_s": self.elapsed()}))
 
 
+class RunLock:
+    """One training per run folder: two would overwrite each other's checkpoints and log."""
+
+    def __init__(self, run_dir: Path):
+        self.path = run_dir / "lock"
+
+    def __enter__(self):
+        try:
+            fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            pid = int(self.path.read_text().strip() or 0)
+            if pid and Path(f"/proc/{pid}").exists():
+                raise ConfigError(f"{self.path.parent} is in use by another training (pid {pid})") from None
+            self.path.unlink()                           # left by a run that died
+            fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        os.write(fd, str(os.getpid()).encode())
+        os.close(fd)
+        return self
+
+    def __exit__(self, *exc):
+        self.path.unlink(missing_ok=True)
+
+
 def run(a: argparse.Namespace) -> dict:
     run_dir, out = Path(a.run), Path(a.out)
     run_dir.mkdir(parents=True, exist_ok=True)
+    with RunLock(run_dir):
+        return _run(a, run_dir, out)
+
+
+def _run(a: argparse.Namespace, run_dir: Path, out: Path) -> dict:
     budget = Budget(run_dir / "budget.json", a.minutes)
     torch.set_num_threads(a.threads)
     cfg = PPOConfig()
-    counts = demonstrations.collect(a.data, a.variants, workers=2)
+    demonstrations.collect(a.data, a.variants, workers=2)
     budget.save()
     bc_ckpt, ppo_ckpt, log = run_dir / "bc.zip", run_dir / "ppo.zip", run_dir / "episodes.jsonl"
     env = make_vec_env(a.envs, a.seed)
@@ -78,7 +107,7 @@ def run(a: argparse.Namespace) -> dict:
     episodes = [json.loads(ln) for ln in log.read_text().splitlines() if ln.strip()] if log.exists() else []
     meta = {"stage": "behaviour cloning + PPO", "ppo_timesteps": int(model.num_timesteps),
             "ppo_episodes": len(episodes), "bc_frames": bc["frames"], "bc_best_epoch": bc.get("best_epoch"),
-            "bc_val_loss": min(bc["val_loss"]), "demo_frames_per_command": dict(counts),
+            "bc_val_loss": min(bc["val_loss"]), "bc_frames_per_command": bc["frames_per_command"],
             "minutes": budget.elapsed() / 60.0, "ppo_config": cfg.__dict__}
     export_actor(model, out, meta)
     docs = Path(a.docs)
@@ -104,7 +133,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="weights/rl.pt")
     ap.add_argument("--docs", default="docs/training", help="where the curves go")
     ap.add_argument("--minutes", type=float, default=60.0, help="wall-clock budget of all runs")
-    ap.add_argument("--bc-minutes", type=float, default=12.0)
+    ap.add_argument("--bc-minutes", type=float, default=20.0)
     ap.add_argument("--bc-epochs", type=int, default=15)
     ap.add_argument("--value-warmup-steps", type=int, default=2048)
     ap.add_argument("--envs", type=int, default=2, help="env processes")
