@@ -100,3 +100,14 @@ def test_log_is_trimmed_to_the_checkpoint_and_the_budget_adds_up(tmp_path):
 def test_ppo_config_names_the_bad_field():
     with pytest.raises(ConfigError, match="clip_range=5"):
         PPOConfig(clip_range=5.0)
+
+
+def test_a_run_folder_takes_one_training_at_a_time(tmp_path):
+    from adverse_ros.learning.rl.train import RunLock
+    with RunLock(tmp_path):
+        with pytest.raises(ConfigError, match="in use by another training"):
+            RunLock(tmp_path).__enter__()
+    assert not (tmp_path / "lock").exists()
+    (tmp_path / "lock").write_text("999999999")             # a run that died
+    with RunLock(tmp_path):
+        assert (tmp_path / "lock").read_text() == str(__import__("os").getpid())
