@@ -102,6 +102,7 @@ class Graph:
     def __init__(self, verbose: bool = False, log_dir: Path | None = None,
                  environ: dict | None = None):
         base = dict(os.environ if environ is None else environ)
+        self.domain_requested = base.get("ROS_DOMAIN_ID") not in (None, "")
         self.domain, self._lock = claim_domain(base.get("ROS_DOMAIN_ID"))
         self.log_dir = Path(log_dir or tempfile.mkdtemp(prefix="adverse_ros_logs_"))
         self.log_dir.mkdir(parents=True, exist_ok=True)

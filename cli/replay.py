@@ -45,7 +45,8 @@ def run(args) -> int:
             f"ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST); {len(bags)} bag(s), "
             f"{'max speed' if args.max else f'rate {args.rate:g}'}")
         with ros_session(graph, ReplayNode) as node:
+            # On a domain the user chose, subscribers are expected; a fresh one is empty.
             n, dt = replay(node, bags, pace, args.topics, args.loop, wait_s, log,
-                           args.discovery)
+                           args.discovery, expect_peers=graph.domain_requested)
     print(f"replayed {n} messages from {len(bags)} bag(s) in {dt:.2f} s")
     return 0

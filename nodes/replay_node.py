@@ -112,21 +112,30 @@ class ReplayNode(Node):
                 out[t] = seen - pub.get_subscription_count()
         return out
 
+    def peers(self) -> int:
+        """Other nodes seen on the domain."""
+        return sum((n, ns) != (self.get_name(), self.get_namespace())
+                   for n, ns in self.get_node_names_and_namespaces())
+
     def wait_readers_matched(self, quiet_s: float = DISCOVERY_QUIET_S,
-                             timeout_s: float = DISCOVERY_TIMEOUT_S) -> tuple[int, dict[str, int]]:
+                             timeout_s: float = DISCOVERY_TIMEOUT_S, expect_peers: bool = False
+                             ) -> tuple[int, dict[str, int], int]:
         """Wait until every subscription already on the domain matched our publishers and
-        discovery has shown nothing new for quiet_s [s]; at most timeout_s [s]. Returns
-        (matched subscriptions, topic -> still unmatched)."""
+        discovery has shown nothing new for quiet_s [s] (with expect_peers, also until some
+        other node was seen: a loaded machine can take longer than quiet_s to answer);
+        at most timeout_s [s]. Returns (matched subscriptions, topic -> still unmatched,
+        other nodes seen)."""
         start = last_change = time.monotonic()
         state = None
         while True:
             now = time.monotonic()
             matched = {t: p.get_subscription_count() for t, p in self.pubs.items()}
-            pending = self.pending_readers()
-            if (matched, pending) != state:
-                state, last_change = (matched, pending), now
-            if (not pending and now - last_change >= quiet_s) or now - start >= timeout_s:
-                return sum(matched.values()), pending
+            pending, peers = self.pending_readers(), self.peers()
+            if (matched, pending, peers) != state:
+                state, last_change = (matched, pending, peers), now
+            settled = not pending and now - last_change >= quiet_s and (peers or not expect_peers)
+            if settled or now - start >= timeout_s:
+                return sum(matched.values()), pending, peers
             time.sleep(0.05)
 
     def play(self, bags, pace: Pace, on_bag=None, log=print) -> int:
@@ -160,11 +169,12 @@ class ReplayNode(Node):
 
 
 def replay(node: ReplayNode, bags, pace: Pace, topics=None, loop: bool = False,
-           wait_s: float = 0.0, log=print, discovery_s: float = DISCOVERY_QUIET_S
-           ) -> tuple[int, float]:
+           wait_s: float = 0.0, log=print, discovery_s: float = DISCOVERY_QUIET_S,
+           expect_peers: bool = False) -> tuple[int, float]:
     """Advertise the bags' topics on ``node``; wait for a subscriber on every topic (wait_s
     [s], 0 = not at all), then for the subscribers on the domain to match (discovery quiet
-    for discovery_s [s], 0 = not at all); play once or until interrupted (loop), flush.
+    for discovery_s [s], 0 = not at all; expect_peers: a domain someone asked for, where
+    nodes are expected); play once or until interrupted (loop), flush.
     Returns (published, play time [s])."""
     node.advertise(topic_types(bags, topics))
     if wait_s > 0:
@@ -175,13 +185,16 @@ def replay(node: ReplayNode, bags, pace: Pace, topics=None, loop: bool = False,
         log(f"waiting for the subscribers on the domain to match (until discovery is quiet "
             f"for {discovery_s:g} s, at most {DISCOVERY_TIMEOUT_S:g} s)")
         t0 = time.monotonic()
-        matched, pending = node.wait_readers_matched(discovery_s, max(DISCOVERY_TIMEOUT_S,
-                                                                      discovery_s))
+        matched, pending, peers = node.wait_readers_matched(
+            discovery_s, max(DISCOVERY_TIMEOUT_S, discovery_s), expect_peers)
+        took = time.monotonic() - t0
         if pending:
-            log(f"after {time.monotonic() - t0:.1f} s, unmatched subscriptions on "
+            log(f"after {took:.1f} s, unmatched subscriptions on "
                 f"{', '.join(f'{t} ({n})' for t, n in pending.items())}; playing anyway")
+        elif expect_peers and not peers:
+            log(f"no other node on the domain after {took:.1f} s; playing anyway")
         else:
-            log(f"{matched} subscription(s) matched after {time.monotonic() - t0:.1f} s")
+            log(f"{matched} subscription(s) of {peers} other node(s) matched after {took:.1f} s")
     n, t0 = 0, time.monotonic()
     while True:
         sent = node.play(bags, pace, on_bag=lambda b: log(f"playing {Path(b).name}"), log=log)

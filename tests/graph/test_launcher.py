@@ -115,8 +115,10 @@ def test_a_requested_domain_is_used_and_never_picked_as_free(tmp_path):
     free = Graph(environ={})
     domain = free.domain
     free.__exit__(None, None, None)                     # a domain nobody holds now
+    assert not free.domain_requested
     with Graph(environ={"ROS_DOMAIN_ID": str(domain)}) as graph:
         assert graph.domain == domain and graph.env["ROS_DOMAIN_ID"] == str(domain)
+        assert graph.domain_requested
         assert _lock_file(domain, fcntl.LOCK_EX) is None
     with pytest.raises(ConfigError, match=r"ROS_DOMAIN_ID='ten' must be an integer in 0\.\.232"):
         Graph(environ={"ROS_DOMAIN_ID": "ten"})

@@ -142,7 +142,8 @@ def test_replay_waits_by_default_until_a_running_subscriber_matched_so_it_gets_e
     finally:
         _finish(probe)
     assert "waiting for the subscribers on the domain to match" in r.stderr
-    assert re.search(r"[1-9]\d* subscription\(s\) matched after", r.stderr), r.stderr
+    assert re.search(r"[1-9]\d* subscription\(s\) of [1-9]\d* other node\(s\) matched after",
+                     r.stderr), r.stderr
     got = json.loads((tmp_path / "got.json").read_text())
     assert {t: len(v) for t, v in got.items()} == ep.counts
     assert all(got[t] == h for t, h in _hashes(bag).items())
