@@ -26,14 +26,16 @@ from ...world.weather import WEATHERS
 def run_cell(env: DrivingEnv, actor, town: str, scenario: str, weather: str) -> dict:
     obs, _ = env.reset(seed=0, options={"town": town, "scenario": scenario, "weather": weather,
                                         "start_offset": (0.0, 0.0)})
-    total, done = 0.0, False
+    total, terms, done = 0.0, {}, False
     while not done:
         action = actor(*observation_tensors(obs["image"][None], obs["speed"], [obs["command"]]))
         obs, r, term, trunc, info = env.step(action[0].numpy())
         total, done = total + r, term or trunc
+        for k, v in info["reward_terms"].items():
+            terms[k] = terms.get(k, 0.0) + v
     s = info["summary"]
     return {"town": town, "scenario": scenario, "weather": weather, "return": total,
-            "frames": s["frames"], "termination": s["termination"],
+            "terms": terms, "frames": s["frames"], "termination": s["termination"],
             "infraction_class": s["infraction_class"]}
 
 
@@ -64,8 +66,11 @@ def main(argv=None) -> int:
         print(f"| {r['scenario']} | {r['town']} | {r['weather']} | " + " | ".join(cells) + " |")
     for w in a.weights:
         clean = sum((r["termination"], r["infraction_class"]) == ("goal", "safe") for r in rows[w])
+        terms = {k: np.mean([r["terms"].get(k, 0.0) for r in rows[w]]) for k in rows[w][0]["terms"]}
         print(f"{w}: {clean}/{len(rows[w])} goal + safe, mean return "
-              f"{np.mean([r['return'] for r in rows[w]]):.2f}")
+              f"{np.mean([r['return'] for r in rows[w]]):.2f}, mean frames "
+              f"{np.mean([r['frames'] for r in rows[w]]):.1f}; mean per episode: "
+              + ", ".join(f"{k} {v:.2f}" for k, v in terms.items()))
     if a.json:
         with open(a.json, "w") as fh:
             json.dump(rows, fh, indent=1)
