@@ -5,9 +5,11 @@ Both sides run the same plan: per town, one untimed warm-up episode (town build,
 cache, driver warm-up, DDS discovery), then the timed episodes, with the same driver, seeds
 and scenarios, so both do exactly the same frames (their trajectory hashes are compared).
 Each side's frame time is the world's own episode clock (reset to summary), so the two
-timers time the same work; weather effects are timed apart from render. Then a second graph,
+timers time the same work; weather effects are timed apart from render. A second graph,
 whose world and driver log a monotonic stamp at every hop (a node parameter, off by
-default), runs one more episode for the per-hop table.
+default), runs the same episodes, interleaved too: the per-hop table, and what the log
+costs. CPU time per frame (all processes) is printed beside wall time: on a loaded machine
+it is the less noisy of the two.
 
 Usage: python bench/episode.py [--driver expert|cil] [--repeats 2] [--weather clear_noon]
 """
@@ -87,8 +89,11 @@ class InProcess:
 
 @contextlib.contextmanager
 def graph_runner(driver_spec: str, hop_dir: Path | None = None):
-    """A graph (world + driver node) and a mission node; yields run(town, scenario, weather)."""
+    """A graph (world + driver node) on a domain of its own and a mission node in this
+    process (in a context of its own, so two graphs can be up at once); yields
+    run(town, scenario, weather). With hop_dir, world and driver log per-hop stamps there."""
     import rclpy
+    from rclpy.context import Context
     from cli.common import start_graph
     from cli.launcher import Graph
     from rosio.episode_client import EpisodeClient
@@ -99,8 +104,9 @@ def graph_runner(driver_spec: str, hop_dir: Path | None = None):
     with Graph() as graph:
         start_graph(graph, CASES[0][0], driver_spec, 30.0, world_params=world,
                     driver_params=driver)
-        graph.init_ros()
-        node = rclpy.create_node("bench")
+        context = Context()
+        graph.init_ros(context=context)
+        node = rclpy.create_node("bench_hops" if hop_dir else "bench", context=context)
         try:
             client = EpisodeClient(node, graph.check)
             client.wait_ready()
@@ -114,7 +120,7 @@ def graph_runner(driver_spec: str, hop_dir: Path | None = None):
             yield run
         finally:
             node.destroy_node()
-            rclpy.try_shutdown()
+            rclpy.try_shutdown(context=context)
 
 
 def cpu_s(graph=None) -> dict[str, float]:
@@ -135,24 +141,31 @@ def total(rows: list[dict], key: str) -> float:
     return sum(r[key] for r in rows)
 
 
-def hop_table(hop_dir: Path) -> list[str]:
-    """Mean, median and p90 of each hop over the frames of the last episode logged."""
+def hop_table(hop_dir: Path, timed: list[bool]) -> list[str]:
+    """Mean, median and p90 of each hop over the frames of the timed episodes (``timed``:
+    one flag per episode logged, in order)."""
     from rosio.hops import read_hops
 
     frames = read_hops(hop_dir / "world.hops", hop_dir / "driver.hops")
-    stamps, last, start = sorted(frames), None, 0
-    for i, t in enumerate(stamps):
+    episodes, last = [], None
+    for t in sorted(frames):
         if is_new_episode(last, t):
-            start = i
+            episodes.append([])
+        episodes[-1].append(frames[t])
         last = t
-    stamps = stamps[start:]
-    ep = [frames[t] for t in stamps]
-    for f, nxt in zip(ep, ep[1:]):
-        f["next"] = nxt.get("publish")
-    for f in ep:
-        f["step"] = f.get("woke", f.get("control"))
-    rows = [f"{'hop (one episode, ' + str(len(ep)) + ' frames)':<50}{'mean':>8}{'median':>8}"
-            f"{'p90':>8}   ms"]
+    assert len(episodes) == len(timed), f"{len(episodes)} episodes in the hop log, {len(timed)} run"
+    ep, period = [], []
+    for frames_of, keep in zip(episodes, timed):
+        if not keep:
+            continue
+        for f, nxt in zip(frames_of, frames_of[1:]):
+            f["next"] = nxt.get("publish")
+            period.append((nxt["publish"] - f["publish"]) / 1e6)
+        for f in frames_of:
+            f["step"] = f.get("woke", f.get("control"))
+        ep += frames_of
+    rows = [f"{'hop (' + str(sum(timed)) + ' episodes, ' + str(len(ep)) + ' frames)':<50}"
+            f"{'mean':>8}{'median':>8}{'p90':>8}   ms"]
     means = []
     for label, a, b in HOPS:
         d = sorted((f[b] - f[a]) / 1e6 for f in ep if f.get(a) and f.get(b))
@@ -160,7 +173,6 @@ def hop_table(hop_dir: Path) -> list[str]:
             means.append(statistics.mean(d))
             rows.append(f"{label:<50}{means[-1]:>8.2f}{statistics.median(d):>8.2f}"
                         f"{d[int(0.9 * (len(d) - 1))]:>8.2f}")
-    period = [(b["publish"] - a["publish"]) / 1e6 for a, b in zip(ep, ep[1:])]
     rows.append(f"{'sum of the hop means':<50}{sum(means):>8.2f}")
     rows.append(f"{'frame period (publish to next publish)':<50}{statistics.mean(period):>8.2f}"
                 f"{statistics.median(period):>8.2f}")
@@ -174,20 +186,18 @@ def main() -> int:
     ap.add_argument("--weather", default="clear_noon")
     a = ap.parse_args()
     load0 = os.getloadavg()[0]
-    ip, gr = [], []
-    with graph_runner(a.driver) as graph:
-        local = InProcess(a.driver)
-        for town, sc, timed in plan(a.repeats):       # interleaved: the same load on both
-            pair = local.run(town, sc, a.weather), graph(town, sc, a.weather)
-            if timed:
-                ip.append(pair[0])
-                gr.append(pair[1])
-        local.world.close()
+    ip, gr, hopped = [], [], []
     hop_dir = Path(tempfile.mkdtemp(prefix="bench_hops_"))
-    town, sc = CASES[0]
-    with graph_runner(a.driver, hop_dir) as graph:
-        graph(town, sc, a.weather)                     # warm-up
-        hop = graph(town, sc, a.weather)
+    schedule = list(plan(a.repeats))
+    with graph_runner(a.driver) as graph, graph_runner(a.driver, hop_dir) as graph_hops:
+        local = InProcess(a.driver)
+        for town, sc, timed in schedule:          # interleaved: the same load on all three
+            runs = local.run(town, sc, a.weather), graph(town, sc, a.weather), \
+                graph_hops(town, sc, a.weather)
+            if timed:
+                for rows, r in zip((ip, gr, hopped), runs):
+                    rows.append(r)
+        local.world.close()
     n, episodes = total(ip, "frames"), len(gr)
     ms = lambda s: 1000.0 * s / n  # noqa: E731
     frame_ip, frame_gr = ms(total(ip, "wall_s")), 1000.0 * total(gr, "wall_s") / total(gr, "frames")
@@ -221,10 +231,11 @@ def main() -> int:
     print(f"episodes per second: in-process {episodes / total(ip, 'wall_s'):.2f}, "
           f"graph {episodes / total(gr, 'round_trip_s'):.2f}")
     print()
-    for row in hop_table(hop_dir):
+    for row in hop_table(hop_dir, [timed for *_, timed in schedule]):
         print(row)
-    print(f"(the hop episode, {town}/{sc}, by the world's clock: "
-          f"{1000 * hop['wall_s'] / hop['frames']:.2f} ms/frame with the hop log on)")
+    print(f"(the graph with the hop log on, same episodes, interleaved: "
+          f"{1000 * total(hopped, 'wall_s') / total(hopped, 'frames'):.2f} ms/frame by the "
+          f"world's clock, against {frame_gr:.2f} with it off)")
     print(f"load average (1 min) at start {load0:.2f}, at end {os.getloadavg()[0]:.2f} "
           f"on {os.cpu_count()} cores")
     return 0

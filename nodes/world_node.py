@@ -49,6 +49,7 @@ class Episode:
     frame: Frame                 # the frame published last, waiting for its control
     expected_ns: int = -1        # stamp of that frame; -1 while none is awaited
     match_deadline: float = 0.0  # [monotonic s] for a driver to appear
+    ignored: int = 0             # controls whose stamp was not the awaited frame's
 
 
 class WorldNode(Node):
@@ -80,7 +81,6 @@ class WorldNode(Node):
         self.routes = conv.RouteCache()
         self.episode: Episode | None = None
         self.goals: deque = deque()
-        self.ignored_controls = 0              # wrong or stale stamps
         self.create_subscription(VehicleControl, ct.CONTROL, self._on_control, qos.CONTROL_IN)
         self.create_service(SetDecal, "~/set_decal", self._on_set_decal)
         self.action = ActionServer(self, RunEpisode, ct.RUN_EPISODE_ACTION, self._result,
@@ -165,8 +165,10 @@ class WorldNode(Node):
 
     def _on_control(self, msg: VehicleControl):
         ep = self.episode
-        if ep is None or conv.stamp_ns(msg.header.stamp) != ep.expected_ns:
-            self.ignored_controls += 1
+        if ep is None:
+            return                               # e.g. the answer to an episode's last frame
+        if conv.stamp_ns(msg.header.stamp) != ep.expected_ns:
+            ep.ignored += 1
             return
         if self.hop:
             self.hop("control", ep.expected_ns)
@@ -194,6 +196,9 @@ class WorldNode(Node):
         """Finish the running episode: summary, result, then the next queued goal."""
         ep, self.episode = self.episode, None
         self.silence.cancel()
+        if ep.ignored:
+            self.get_logger().info(f"{ep.name}: ignored {ep.ignored} controls whose stamp was "
+                                   f"not the awaited frame's")
         # The next episode starts on a whole second more than 1 s after this one's last
         # frame: the stamp jump tells stateful drivers that a new episode began.
         last = ep.t0_s + (len(self.world.frames) - 1) / self.world.cfg.control_hz
