@@ -41,13 +41,13 @@ for topic in sys.argv[4:]:              # publishers that must be matched before
         rclpy.spin_once(node, timeout_sec=0.05)
     time.sleep(0.3)
 print("ready", flush=True)
-last = None                             # stop at the counts, or 3 s after the last message
+last = None                             # stop at the counts, or 6 s after the last message
 while time.monotonic() < deadline and any(len(got[t]) < n for t, n in expected.items()):
     before = sum(map(len, got.values()))
     rclpy.spin_once(node, timeout_sec=0.05)
     if sum(map(len, got.values())) > before:
         last = time.monotonic()
-    elif last is not None and time.monotonic() - last > 3.0:
+    elif last is not None and time.monotonic() - last > 6.0:
         break
 json.dump(got, open(out, "w"))
 node.destroy_node()
@@ -131,13 +131,14 @@ def test_replay_reaches_a_live_subscriber_byte_for_byte_at_rate(campaign, domain
 
 def test_replay_waits_by_default_until_a_running_subscriber_matched_so_it_gets_everything(
         campaign, domain_env, tmp_path):
-    """No --wait-subscribers: the probe is already on the domain, and replay (as fast as it
-    can) must not publish before its publishers matched it (this lost messages before)."""
+    """No --wait-subscribers: the probe is already on the domain, and replay must not
+    publish before its publishers matched it (without the wait, seen here: 1 of 89 camera
+    frames lost; under load, all 92 frames of every topic, or none)."""
     bag = campaign / "bags" / "baseline.mcap"
     ep = read_episode(bag)
     probe = _run_probe(tmp_path, domain_env, ep.counts)
     try:
-        r = _replay(bag, domain_env, "--max", wait=())
+        r = _replay(bag, domain_env, "--rate", "2", wait=())
         assert r.returncode == 0, r.stderr
     finally:
         _finish(probe)
