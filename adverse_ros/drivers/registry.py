@@ -41,7 +41,13 @@ def make_driver(spec: str) -> Driver:
         obj = getattr(importlib.import_module(module), cls)
     except (ImportError, AttributeError) as exc:
         raise ConfigError(f"cannot load driver {spec!r}: {exc}") from None
-    driver = obj()
+    if not isinstance(obj, type):
+        raise ConfigError(f"driver {spec!r} is not a class (got {type(obj).__name__})")
+    try:
+        driver = obj()
+    except Exception as exc:          # noqa: BLE001 - someone else's class: say what it raised
+        raise ConfigError(f"driver {spec!r} could not be created: "
+                          f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}")
     if not callable(getattr(driver, "act", None)):
         raise ConfigError(f"driver {spec!r} has no act(observation) method")
     if not hasattr(driver, "name") or driver.name == "driver":
