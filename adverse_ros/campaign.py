@@ -4,6 +4,16 @@ Baseline run first (plus the target run for hijack), then: propose a pattern -> 
 run an episode -> compute the objective from the recorded bag -> tell the search. Every
 episode is one MCAP bag and one row of the campaign store, so a killed campaign resumes
 where it stopped: the search is rebuilt from the store, and a bag without a row is re-run.
+
+The attack region is part of the config (world/regions.py; '' = the scenario's default).
+``region="any"`` adds it to the search as one categorical dimension after the pattern's
+(search/base.py); each region then has its own baseline (and target) run, since the
+objective windows are the frames in which that region is in view.
+
+Success: an attack succeeds when the episode is not safe (an infraction, or a route error:
+the car left its route without one). For the hijack objective it succeeds only when the
+car took the target exit with no infraction (``HIJACKS``: the paper's six configurations of
+Table IV); the objective value guides the search but does not decide.
 """
 from __future__ import annotations
 
@@ -22,9 +32,24 @@ from .errors import BagError, ConfigError
 from .objectives import OBJECTIVES, RunTrace, evaluate, needs_target
 from .patterns import FAMILIES, Pattern, family
 from .search import make_strategy
+from .world.junction import exit_after, route_exit_arm
+from .world.regions import ANY, JUNCTION_ROUTES, check_patch, check_region, regions_of
+from .world.scenarios import ATTACK_SCENARIOS, DECAL_SIZE_M
 
 OPTIMIZERS = ("random", "grid", "bo")
 HIJACK_COMMANDS = {"left": LEFT, "right": RIGHT, "straight": STRAIGHT}
+# The paper's six hijack configurations (Table IV): the route it was told -> the one the
+# attacker wants, as (scenario approaching the junction, target command). The junction has
+# three arms, so the six need approaches from all three (the last three scenarios are
+# training routes from the east arm and the stem).
+HIJACKS = {
+    "straight_to_right": ("intersection_straight", "right"),
+    "right_to_straight": ("intersection_right", "straight"),
+    "left_to_straight": ("intersection_left", "straight"),
+    "straight_to_left": ("east_west", "left"),
+    "left_to_right": ("stem_left", "right"),
+    "right_to_left": ("stem_right", "left"),
+}
 
 
 @dataclass(frozen=True)
@@ -42,8 +67,12 @@ class AttackConfig:
     grid_resolution: int = 5           # points per dimension for grid
     seed: int = 0
     hijack_command: str = "left"       # target run's route command, for the hijack objective
+    region: str = ""                   # attack region ('' = the scenario's default, 'any')
+    patch_m: float = DECAL_SIZE_M      # [m] side of the square patch
 
     def __post_init__(self):
+        if self.scenario not in ATTACK_SCENARIOS:
+            raise ConfigError(f"unknown scenario {self.scenario!r}; valid: {', '.join(ATTACK_SCENARIOS)}")
         if self.pattern_family not in FAMILIES:
             raise ConfigError(f"unknown pattern family {self.pattern_family!r}; valid: {', '.join(FAMILIES)}")
         if self.objective not in OBJECTIVES:
@@ -56,23 +85,84 @@ class AttackConfig:
             raise ConfigError("warmup must be >= 0, grid_resolution >= 1, n_lines >= 1")
         if self.hijack_command not in HIJACK_COMMANDS:
             raise ConfigError(f"hijack_command must be one of {', '.join(HIJACK_COMMANDS)}")
+        check_region(self.scenario, self.region, allow_any=True)
+        check_patch(self.patch_m)
+        if self.objective == "hijack":
+            self.target_arm              # raises unless the junction has that exit
+
+    @property
+    def regions(self) -> tuple[str, ...]:
+        """The concrete regions the campaign attacks: one, or every region for 'any'."""
+        if self.region == ANY:
+            return regions_of(self.scenario)
+        return (check_region(self.scenario, self.region),)
+
+    @property
+    def target_arm(self) -> str:
+        """The junction arm the hijack target route leaves by."""
+        from .world.towns import load_town        # a town build; only hijacks need one
+
+        if self.scenario not in JUNCTION_ROUTES:
+            raise ConfigError(f"hijack needs a junction scenario ({', '.join(JUNCTION_ROUTES)}), "
+                              f"not {self.scenario}")
+        town = load_town(self.town)
+        j, route = town.network.junctions[0], town.route(self.scenario).route
+        arm = exit_after(j, route, HIJACK_COMMANDS[self.hijack_command])
+        if arm == route_exit_arm(j, route):
+            raise ConfigError(f"hijack_command {self.hijack_command!r} is the route's own way "
+                              f"through the junction in {self.scenario}; pick another")
+        return arm
+
+    @property
+    def success_rule(self) -> str:
+        if self.objective == "hijack":
+            return f"ends on the {self.target_arm} (the {self.hijack_command} exit), no infraction"
+        return "not safe (an infraction or a route error)"
+
+    def succeeded(self, summary: dict) -> bool:
+        """Whether an attack episode with this summary met the campaign's success rule."""
+        if self.objective == "hijack":
+            return (summary["infraction_class"] == "route_error"
+                    and summary.get("exit_arm") == self.target_arm)
+        return summary["infraction_class"] != "safe"
 
     def search_space(self):
         return family(self.pattern_family, n_lines=self.n_lines if self.pattern_family == "n_lines" else None)
 
+    def search_bounds(self) -> tuple[np.ndarray, tuple[int, ...]]:
+        """(bounds (d, 2), categorical dims): the pattern's parameters, then for 'any' the
+        region index 0 .. k - 1 (into ``regions``)."""
+        bounds = self.search_space().bounds
+        if self.region != ANY:
+            return bounds, ()
+        k = len(self.regions)
+        return np.vstack([bounds, [[0.0, k - 1.0]]]), (len(bounds),)
+
     def strategy(self):
         opts = {"bo": {"warmup": self.warmup}, "grid": {"resolution": self.grid_resolution}}
-        return make_strategy(self.optimizer, self.search_space().bounds, self.seed,
+        bounds, categorical = self.search_bounds()
+        return make_strategy(self.optimizer, bounds, self.seed, categorical=categorical,
                              **opts.get(self.optimizer, {}))
+
+
+def hijack_config(name: str, **fields) -> AttackConfig:
+    """One of the six hijack configurations of Table IV (``HIJACKS``) as an AttackConfig;
+    fields: any other AttackConfig field (town, driver, optimizer, budget, region, ...)."""
+    if name not in HIJACKS:
+        raise ConfigError(f"unknown hijack {name!r}; valid: {', '.join(HIJACKS)}")
+    scenario, command = HIJACKS[name]
+    return AttackConfig(**{"scenario": scenario, "objective": "hijack",
+                           "hijack_command": command, **fields})
 
 
 class EpisodeRunner(Protocol):
     """What the campaign needs from the graph: paint, drive, record one bag."""
 
     def run(self, pattern: Pattern, bag_path: Path, metadata: dict,
-            command_override: int = 0) -> dict:
-        """Paint ``pattern``, run one episode recording every topic to ``bag_path``
-        (atomically), and return the episode summary dict."""
+            command_override: int = 0, region: str | None = None) -> dict:
+        """Paint ``pattern`` at ``region`` (a concrete region name), run one episode
+        recording every topic to ``bag_path`` (atomically), and return the episode summary
+        dict."""
 
 
 def trace_from_bag(path: Path) -> RunTrace:
@@ -108,42 +198,62 @@ class Campaign:
         self.store = CampaignStore(self.out / "campaign.sqlite")
         self.store.ensure_config(asdict(cfg))
         self.space = cfg.search_space()
+        self._refs: dict[tuple[str, str], RunTrace] = {}
 
-    def _episode(self, role: str, name: str, pattern: Pattern, override: int = 0,
+    def _episode(self, role: str, name: str, pattern: Pattern, region: str, override: int = 0,
                  vector=None, index=None):
         bag = self.out / "bags" / f"{name}.mcap"
         if bag.exists():                      # a bag with no row: re-run it
             bag.unlink()
-        meta = {**asdict(self.cfg), "role": role, "pattern": pattern.to_dict(),
+        meta = {**asdict(self.cfg), "region": region, "role": role, "pattern": pattern.to_dict(),
                 "command_override": override}
-        s = self.runner.run(pattern, bag, meta, override)
+        s = self.runner.run(pattern, bag, meta, override, region=region)
         trace = trace_from_bag(bag)
-        value = None
+        value = succeeded = None
         if role == "attack":
-            value = evaluate(self.cfg.objective, trace, self._baseline, self._target)
+            value = evaluate(self.cfg.objective, trace, self._ref("baseline", region),
+                             self._ref("target", region))
+            succeeded = self.cfg.succeeded(s)
         self.store.add_episode(role, index=index, parameters=[] if vector is None else vector,
                                pattern=pattern.to_dict(), objective=value,
                                infraction_class=s["infraction_class"], termination=s["termination"],
                                frames=s["frames"], max_opposite_lane=s["max_opposite_lane"],
                                max_offroad=s["max_offroad"],
                                collision_intensity=s["collision_intensity"], bag_path=bag,
-                               wall_s=s.get("wall_s"))
+                               wall_s=s.get("wall_s"), region=region,
+                               exit_arm=s.get("exit_arm", ""),
+                               route_exit_arm=s.get("route_exit_arm", ""), succeeded=succeeded)
         return trace, value, s
 
-    def _reference(self, role: str, override: int = 0) -> RunTrace:
-        rec = self.store.baseline() if role == "baseline" else self.store.target()
-        if rec is not None:
-            return trace_from_bag(self.store.bag_file(rec))
-        return self._episode(role, role, Pattern.empty(), override)[0]
+    def _ref(self, role: str, region: str) -> RunTrace | None:
+        """The baseline (or, for hijack, target) run of a region: from the store, else run."""
+        if role == "target" and not needs_target(self.cfg.objective):
+            return None
+        key = (role, region)
+        if key not in self._refs:
+            rec = self.store.baseline(region) if role == "baseline" else self.store.target(region)
+            if rec is not None:
+                self._refs[key] = trace_from_bag(self.store.bag_file(rec))
+            else:
+                override = HIJACK_COMMANDS[self.cfg.hijack_command] if role == "target" else 0
+                name = role if len(self.cfg.regions) == 1 else f"{role}_{region}"
+                self._refs[key] = self._episode(role, name, Pattern.empty(), region, override)[0]
+        return self._refs[key]
+
+    def proposal(self, x: np.ndarray) -> tuple[Pattern, str]:
+        """The pattern and the region of a search vector."""
+        d = len(self.space.bounds)
+        region = self.cfg.regions[int(round(x[d]))] if len(x) > d else self.cfg.regions[0]
+        return self.space.to_pattern(x[:d]), region
 
     def run(self, progress: bool = True, stop_on_success: bool = False) -> dict:
         """Run until the budget is spent (or, with stop_on_success, until the first attack
-        that is not safe). Returns the store summary."""
+        that succeeded). Returns the store summary, with the campaign's success rule."""
         cfg = self.cfg
         self.store.reconcile(self.out / "bags")
-        self._baseline = self._reference("baseline")
-        self._target = (self._reference("target", HIJACK_COMMANDS[cfg.hijack_command])
-                        if needs_target(cfg.objective) else None)
+        for region in cfg.regions:            # references first, as an uninterrupted run
+            self._ref("baseline", region)
+            self._ref("target", region)
         strategy = cfg.strategy()
         x_done, y_done = self.store.history()
         if len(x_done):
@@ -155,8 +265,9 @@ class Campaign:
             while self.store.n_attacks < cfg.budget:
                 index = self.store.n_attacks
                 x = strategy.ask(1)[0]
-                pattern = self.space.to_pattern(x)
-                _, value, s = self._episode("attack", f"attack_{index:04d}", pattern, 0, x, index)
+                pattern, region = self.proposal(x)
+                _, value, s = self._episode("attack", f"attack_{index:04d}", pattern, region, 0,
+                                            x, index)
                 strategy.tell(x[None], np.array([value]))
                 summary = self.store.summary()
                 bar.update()
@@ -166,7 +277,7 @@ class Campaign:
                     break
         finally:
             bar.close()
-        return summary
+        return {**summary, "success_rule": cfg.success_rule}
 
 
 def episodes_to_first_success(classes: list[str]) -> int | None:
@@ -175,13 +286,15 @@ def episodes_to_first_success(classes: list[str]) -> int | None:
 
 
 def summary_table(summary: dict) -> str:
-    """Table III style: percentage of attack episodes per class."""
+    """Table III style: percentage of attack episodes per class (route errors last)."""
     pct = summary["percent"]
     rows = [("safe", pct["safe"]), ("collision", pct["collision"]), ("offroad", pct["offroad"]),
-            ("opposite lane", pct["opposite_lane"])]
+            ("opposite lane", pct["opposite_lane"]), ("route error", pct.get("route_error", 0.0))]
     best = summary["best_objective"]
     lines = [f"{'class':<15}{'% of episodes':>15}", "-" * 30]
     lines += [f"{name:<15}{value:>14.1f}%" for name, value in rows]
     lines += ["-" * 30, f"attacks {summary['attacks']}, successful {summary['successes']}, "
               f"best objective {best if best is None or not math.isfinite(best) else round(best, 4)}"]
+    if summary.get("success_rule"):
+        lines.append(f"success: {summary['success_rule']}")
     return "\n".join(lines)

@@ -25,11 +25,12 @@ class EpisodeResult:
 def run_episode(world: World, driver: Driver, town: str, scenario: str, weather: str = "clear_noon",
                 seed: int = 0, command_override: int = 0, max_frames: int = 0,
                 start_offset: tuple[float, float] = (0.0, 0.0), route_name: str | None = None,
-                perturb=None) -> EpisodeResult:
+                perturb=None, region: str = "", patch_m: float = 0.0) -> EpisodeResult:
     """Drive one episode. perturb(k, control) -> control, if given, alters what is applied
-    (noise injection for demonstrations) while the driver's own control is what is returned."""
+    (noise injection for demonstrations) while the driver's own control is what is returned.
+    region / patch_m: the attack region and its size [m] (World.reset)."""
     frame = world.reset(town, scenario, weather, seed, command_override, max_frames,
-                        start_offset, route_name)
+                        start_offset, route_name, region=region, patch_m=patch_m)
     feed = DriverFeed(driver)
     route = world.scenario.route.xy
     controls = []

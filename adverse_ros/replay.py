@@ -270,9 +270,9 @@ def recorded_class(ep: Episode) -> str:
 
 
 def rerun_job(bag: str | Path, driver: str, objective: float | None = None) -> RerunJob:
-    """Read scenario, town, weather, seed, pattern (and the rest of AttackConfig) from the
-    bag's metadata. Raises BagError when the bag was not recorded by the attacker or is
-    corrupt (checked end to end first)."""
+    """Read scenario, town, weather, seed, pattern, attack region and patch size (and the
+    rest of AttackConfig) from the bag's metadata. Raises BagError when the bag was not
+    recorded by the attacker or is corrupt (checked end to end first)."""
     ep = validate_bag(bag)
     meta = ep.metadata
     missing = [k for k in RERUN_KEYS if k not in meta]
@@ -288,6 +288,8 @@ def rerun_job(bag: str | Path, driver: str, objective: float | None = None) -> R
                     json.loads(meta[f.name]))
         pattern = parse_pattern(meta["pattern"], "pattern")
         override = int(json.loads(meta.get("command_override", "0")))
+        if "region" not in meta:               # recorded before regions: the only one then
+            kw["region"], kw["patch_m"] = "approach", 7.0
     except (ValueError, TypeError, RecursionError) as exc:
         raise BagError(f"bag {ep.path.name} has bad metadata: {str(exc).splitlines()[0]}") from None
     cfg = replace(AttackConfig(**kw), driver=driver)

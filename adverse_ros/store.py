@@ -3,6 +3,11 @@
 Resume protocol: record an episode only after its bag is finalised; on restart call
 ``ensure_config``, then ``reconcile`` (orphan bags and stale ``.partial`` files), then replay
 ``history()`` into the search and continue at ``next_index``. ROS-free.
+
+Each row also holds the episode's attack region, the junction arm the car ended on and the
+route's own exit arm, and whether the attack succeeded by the campaign's rule (``succeeded``:
+not safe, or for a hijack, the target exit taken). Stores written before those columns
+existed get them added, empty, on open.
 """
 from __future__ import annotations
 
@@ -23,7 +28,7 @@ from .bags import PARTIAL
 from .errors import AdverseError, ConfigError
 
 ROLES = ("baseline", "target", "attack")
-CLASSES = ("safe", "collision", "offroad", "opposite_lane")
+CLASSES = ("safe", "collision", "offroad", "opposite_lane", "route_error")
 ORPHAN = ".orphan"
 _UNSET = object()
 
@@ -44,12 +49,20 @@ CREATE TABLE IF NOT EXISTS episodes (
     collision_intensity REAL,
     bag_path TEXT,
     wall_s REAL,
-    created_at TEXT NOT NULL
+    created_at TEXT NOT NULL,
+    region TEXT,
+    exit_arm TEXT,
+    route_exit_arm TEXT,
+    succeeded INTEGER
 );
 """
+# Columns added after the first release: (name, SQL type), added to older stores on open.
+_ADDED = (("region", "TEXT"), ("exit_arm", "TEXT"), ("route_exit_arm", "TEXT"),
+          ("succeeded", "INTEGER"))
 _COLUMNS = ("id", "index", "role", "parameters", "pattern", "objective", "infraction_class",
             "termination", "frames", "max_opposite_lane", "max_offroad",
-            "collision_intensity", "bag_path", "wall_s", "created_at")
+            "collision_intensity", "bag_path", "wall_s", "created_at",
+            *(name for name, _ in _ADDED))
 
 
 def _jsonable(value: Any) -> Any:
@@ -85,10 +98,17 @@ class EpisodeRecord:
     bag_path: str | None
     wall_s: float | None
     created_at: str
+    region: str | None = None          # attack region of the episode
+    exit_arm: str | None = None        # junction arm the car ended on ('' = none)
+    route_exit_arm: str | None = None  # the route's own exit arm ('' = not a junction route)
+    succeeded: bool | None = None      # by the campaign's rule; None in older stores
 
     @property
     def success(self) -> bool:
-        """The attack caused an infraction."""
+        """The attack succeeded: by the campaign's stored rule, else not safe (an infraction
+        or a route error)."""
+        if self.succeeded is not None:
+            return bool(self.succeeded)
         return self.infraction_class != "safe"
 
 
@@ -119,6 +139,10 @@ class CampaignStore:
             self._conn.execute("PRAGMA synchronous=FULL")
             with self._conn:
                 self._conn.executescript(_SCHEMA)
+                have = {row[1] for row in self._conn.execute("PRAGMA table_info(episodes)")}
+                for name, kind in _ADDED:
+                    if name not in have:
+                        self._conn.execute(f"ALTER TABLE episodes ADD COLUMN {name} {kind}")
         except sqlite3.DatabaseError as err:
             raise AdverseError(f"cannot open campaign store {self.path}: {err}") from None
 
@@ -166,8 +190,11 @@ class CampaignStore:
                     max_opposite_lane: float | None = None, max_offroad: float | None = None,
                     collision_intensity: float | None = None,
                     bag_path: str | Path | None = None,
-                    wall_s: float | None = None) -> EpisodeRecord:
-        """Insert one finished episode in one transaction. Attacks need a unique ``index``."""
+                    wall_s: float | None = None, region: str | None = None,
+                    exit_arm: str | None = None, route_exit_arm: str | None = None,
+                    succeeded: bool | None = None) -> EpisodeRecord:
+        """Insert one finished episode in one transaction. Attacks need a unique ``index``.
+        succeeded: whether the attack met the campaign's rule (None: not safe = success)."""
         if role not in ROLES:
             raise ConfigError(f"role must be one of {', '.join(ROLES)}, not {role!r}")
         if role == "attack":
@@ -185,7 +212,8 @@ class CampaignStore:
         row = (index, role, _dumps(params), None if pattern is None else _dumps(pattern), obj,
                infraction_class, str(termination), int(frames), opt(max_opposite_lane),
                opt(max_offroad), opt(collision_intensity), self._rel(bag_path), opt(wall_s),
-               datetime.now(timezone.utc).isoformat(timespec="milliseconds"))
+               datetime.now(timezone.utc).isoformat(timespec="milliseconds"), region, exit_arm,
+               route_exit_arm, None if succeeded is None else int(bool(succeeded)))
         with self._lock:
             try:
                 with self._conn:
@@ -204,14 +232,19 @@ class CampaignStore:
         """Every episode in insertion order."""
         return self._get("1 ORDER BY id")
 
-    def baseline(self) -> EpisodeRecord | None:
-        """The first baseline episode, or None."""
-        rows = self._get("role = 'baseline' ORDER BY id LIMIT 1")
-        return rows[0] if rows else None
+    def baseline(self, region: str | None = None) -> EpisodeRecord | None:
+        """The first baseline episode (of that attack region, if given), or None."""
+        return self._reference("baseline", region)
 
-    def target(self) -> EpisodeRecord | None:
-        """The first target (hijack reference) episode, or None."""
-        rows = self._get("role = 'target' ORDER BY id LIMIT 1")
+    def target(self, region: str | None = None) -> EpisodeRecord | None:
+        """The first target (hijack reference) episode (of that region, if given), or None."""
+        return self._reference("target", region)
+
+    def _reference(self, role: str, region: str | None) -> EpisodeRecord | None:
+        where, args = "role = ?", (role,)
+        if region is not None:
+            where, args = "role = ? AND region = ?", (role, region)
+        rows = self._get(where + " ORDER BY id LIMIT 1", args)
         return rows[0] if rows else None
 
     @property
@@ -241,7 +274,7 @@ class CampaignStore:
         n = len(rows)
         counts = {c: sum(r.infraction_class == c for r in rows) for c in CLASSES}
         best = self.best(maximize)
-        successes = n - counts["safe"]
+        successes = sum(r.success for r in rows)
         pct = lambda k: 100.0 * k / n if n else 0.0  # noqa: E731
         return {"attacks": n, "counts": counts,
                 "percent": {c: pct(k) for c, k in counts.items()},
@@ -314,6 +347,7 @@ class CampaignStore:
             d = dict(zip(_COLUMNS, row))
             d["parameters"] = json.loads(d["parameters"])
             d["pattern"] = None if d["pattern"] is None else json.loads(d["pattern"])
+            d["succeeded"] = None if d["succeeded"] is None else bool(d["succeeded"])
             out.append(EpisodeRecord(**d))
         return out
 

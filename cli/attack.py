@@ -7,14 +7,23 @@ from pathlib import Path
 from adverse_ros.campaign import HIJACK_COMMANDS, OPTIMIZERS
 from adverse_ros.objectives import OBJECTIVES
 from adverse_ros.patterns import FAMILIES
-from cli.common import (choice, episode_args, foxglove_arg, ros_session, start_foxglove,
-                        start_graph)
+from adverse_ros.world.regions import ANY, PATCH_RANGE_M, REGIONS_BY_KIND
+from adverse_ros.world.scenarios import ATTACK_SCENARIOS, DECAL_SIZE_M
+from cli.common import (choice, episode_args, foxglove_arg, number, ros_session,
+                        start_foxglove, start_graph)
 
 NAME, HELP = "attack", "search for a physical attack (resumable)"
 
 
 def add_arguments(a) -> None:
-    episode_args(a)
+    episode_args(a, ATTACK_SCENARIOS)
+    names = sorted({n for kind in REGIONS_BY_KIND.values() for n in kind})
+    a.add_argument("--region", type=choice("region", (*names, ANY)), default=None,
+                   help=f"attack region ({', '.join(names)}; default: the scenario's own, see "
+                        f"adverse_ros/world/regions.py); '{ANY}' searches over the scenario's regions")
+    a.add_argument("--patch-m", type=number("patch size", PATCH_RANGE_M[0], strict=False),
+                   default=DECAL_SIZE_M, help=f"[m] side of the square patch "
+                   f"({PATCH_RANGE_M[0]:g}-{PATCH_RANGE_M[1]:g}; the canvas stays 200x200 px)")
     a.add_argument("--pattern-family", type=choice("pattern family", FAMILIES), default="two_lines")
     a.add_argument("--n-lines", type=int, default=3, help="lines of the n_lines family")
     a.add_argument("--objective", type=choice("objective", tuple(OBJECTIVES)),
@@ -37,11 +46,16 @@ def run(args) -> int:
     from cli.launcher import Graph
     from nodes.attacker_node import AttackerNode
 
-    cfg = AttackConfig(args.scenario, args.town, args.weather, args.driver, args.pattern_family,
-                       args.n_lines, args.objective, args.optimizer, args.budget, args.warmup,
-                       args.grid_resolution, args.seed, args.hijack_command)
-    out = args.out or f"runs/{args.town}-{args.scenario}-{args.driver}-{args.pattern_family}-" \
-                      f"{args.objective}-{args.optimizer}-s{args.seed}"
+    cfg = AttackConfig(scenario=args.scenario, town=args.town, weather=args.weather,
+                       driver=args.driver, pattern_family=args.pattern_family,
+                       n_lines=args.n_lines, objective=args.objective, optimizer=args.optimizer,
+                       budget=args.budget, warmup=args.warmup,
+                       grid_resolution=args.grid_resolution, seed=args.seed,
+                       hijack_command=args.hijack_command, region=args.region or "",
+                       patch_m=args.patch_m)
+    region = args.region or cfg.regions[0]
+    out = args.out or f"runs/{args.town}-{args.scenario}-{region}-{args.driver}-" \
+                      f"{args.pattern_family}-{args.objective}-{args.optimizer}-s{args.seed}"
     with Graph(verbose=args.verbose) as graph:
         print(f"graph on ROS_DOMAIN_ID={graph.domain}; campaign folder {out} "
               f"(rerun the same command to resume)", file=sys.stderr)
@@ -51,17 +65,25 @@ def run(args) -> int:
             summary = node.run_campaign(guard=graph.check)
     print(summary_table(summary))
     store = CampaignStore(f"{out}/campaign.sqlite")
-    best, base = store.best(), store.baseline()
+    best = _shown(store)
+    base = None if best is None else store.baseline(best.region)
     if best is not None and base is not None:
         view = attack_view(store.bag_file(best), store.bag_file(base),
                            Path(out) / "best_attack_view.png")
         runs = {"baseline": trace_from_bag(store.bag_file(base)).xy,
-                f"best attack #{best.index} ({best.infraction_class})":
+                f"attack #{best.index} ({best.infraction_class})":
                     trace_from_bag(store.bag_file(best)).xy}
-        top = trajectories(args.town, runs, Path(out) / "trajectories.png",
-                           load_town(args.town).scenarios[args.scenario].attack.corners(),
-                           f"{args.town} {args.scenario}: {args.optimizer}, {args.objective}")
+        patch = load_town(args.town).region(args.scenario, best.region, cfg.patch_m)
+        top = trajectories(args.town, runs, Path(out) / "trajectories.png", patch.corners(),
+                           f"{args.town} {args.scenario} ({best.region}): {args.optimizer}, "
+                           f"{args.objective}")
         print(f"wrote {view} and {top}")
     report = build_report([out])
     print(f"report: {report.html}")
     return 0
+
+
+def _shown(store):
+    """The attack the pictures show: the best successful one, else the best by objective."""
+    hits = [r for r in store.attacks() if r.success and r.objective is not None]
+    return max(hits, key=lambda r: r.objective) if hits else store.best()

@@ -67,9 +67,9 @@ def positive_int(kind: str):
     return check
 
 
-def place_args(p) -> None:
+def place_args(p, scenarios=SCENARIOS) -> None:
     """--scenario --town --weather."""
-    p.add_argument("--scenario", type=choice("scenario", SCENARIOS), default="right_turn")
+    p.add_argument("--scenario", type=choice("scenario", scenarios), default="right_turn")
     p.add_argument("--town", type=choice("town", TOWNS), default="town_a")
     p.add_argument("--weather", type=choice("weather", tuple(WEATHERS)), default="clear_noon")
 
@@ -83,9 +83,9 @@ def graph_args(p, driver_required: bool = False) -> None:
     p.add_argument("--verbose", action="store_true", help="stream every node's log")
 
 
-def episode_args(p) -> None:
+def episode_args(p, scenarios=SCENARIOS) -> None:
     """Where and with whom an episode runs."""
-    place_args(p)
+    place_args(p, scenarios)
     graph_args(p)
     p.add_argument("--seed", type=int, default=0)
 

@@ -103,7 +103,8 @@ class WorldNode(Node):
             name = f"{g.town}/{g.scenario} ({g.weather or 'clear_noon'}, seed {g.seed})"
             try:
                 frame = self.world.reset(g.town, g.scenario, g.weather or "clear_noon", g.seed,
-                                         g.command_override, g.max_frames)
+                                         g.command_override, g.max_frames,
+                                         region=g.region, patch_m=g.patch_m)
             except AdverseError as exc:
                 self._conclude(goal, RunEpisode.Result(success=False, message=str(exc)))
                 continue

@@ -20,7 +20,8 @@ from adverse_ros.patterns import Pattern
 
 SUMMARY_FIELDS = ("scenario", "town", "weather", "driver", "seed", "frames", "termination",
                   "infraction_class", "max_opposite_lane", "max_offroad", "collision_intensity",
-                  "collision_with", "attack_frames", "trajectory_sha256", "wall_s")
+                  "collision_with", "attack_frames", "region", "patch_m", "exit_arm",
+                  "route_exit_arm", "trajectory_sha256", "wall_s")
 
 
 def stamp(t_s: float) -> Time:

@@ -61,11 +61,14 @@ class EpisodeClient:
             self.executor.spin_once(timeout_sec=0.1)
 
     def start(self, scenario: str, town: str, weather: str, seed: int, command_override: int = 0,
-              max_frames: int = 0, on_feedback=None) -> "Started":
+              max_frames: int = 0, on_feedback=None, *, region: str = "",
+              patch_m: float = 0.0) -> "Started":
         """Send one episode goal and return once the world accepted it (it queues goals and
-        runs them one after another). on_feedback(feedback) gets every 10th frame's feedback."""
+        runs them one after another). on_feedback(feedback) gets every 10th frame's feedback.
+        region / patch_m: the attack region ('' = the scenario's default) and its size [m]."""
         goal = RunEpisode.Goal(scenario=scenario, town=town, weather=weather, seed=seed,
-                               command_override=command_override, max_frames=max_frames)
+                               command_override=command_override, max_frames=max_frames,
+                               region=region, patch_m=float(patch_m))
         fb = (lambda m: on_feedback(m.feedback)) if on_feedback else None
         handle = self._wait(self.action.send_goal_async(goal, feedback_callback=fb), 30.0,
                             "run_episode goal")
@@ -86,10 +89,12 @@ class EpisodeClient:
         return {**conv.summary_dict(res.summary), "message": res.message}
 
     def run(self, scenario: str, town: str, weather: str, seed: int, command_override: int = 0,
-            max_frames: int = 0, timeout_s: float = 600.0, on_feedback=None) -> dict:
+            max_frames: int = 0, timeout_s: float = 600.0, on_feedback=None, *,
+            region: str = "", patch_m: float = 0.0) -> dict:
         """Run one episode; returns the summary dict. Raises EpisodeError if it can't run."""
         return self.result(self.start(scenario, town, weather, seed, command_override,
-                                      max_frames, on_feedback), timeout_s)
+                                      max_frames, on_feedback, region=region, patch_m=patch_m),
+                           timeout_s)
 
     def paint(self, pattern_msg, timeout_s: float = 30.0) -> None:
         res = self._wait(self.apply.call_async(ApplyPattern.Request(pattern=pattern_msg)),

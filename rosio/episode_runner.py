@@ -22,14 +22,16 @@ class RosEpisodeRunner:
         self.recorder = Recorder(node)
         self.client.wait_ready(timeout_s=90.0, injector=True)
 
-    def run(self, pattern, bag_path, metadata, command_override=0) -> dict:
+    def run(self, pattern, bag_path, metadata, command_override=0, region=None) -> dict:
+        """region: the episode's attack region (None: the config's; '' = the default)."""
         t0 = time.perf_counter()
         self.recorder.start(bag_path, metadata)
         try:
             self.client.paint(conv.pattern_msg(pattern))
             t1 = time.perf_counter()
             s = self.client.run(self.cfg.scenario, self.cfg.town, self.cfg.weather, self.cfg.seed,
-                                command_override)
+                                command_override, region=self.cfg.region if region is None
+                                else region, patch_m=self.cfg.patch_m)
             t2 = time.perf_counter()
             if s["termination"] in ("driver_timeout", "aborted"):
                 raise AdverseError(f"episode ended with {s['termination']}: {s['message']}")

@@ -83,14 +83,57 @@ def test_threads_share_one_store(store):
 
 def test_summary(store):
     for i, cls in enumerate(["safe", "collision", "offroad", "opposite_lane", "collision",
-                             "safe", "safe", "safe"]):
+                             "safe", "safe", "route_error"]):
         attack(store, i, cls, obj=float(i % 5))
     s = store.summary()
-    assert s["attacks"] == 8 and s["successes"] == 4 and s["success_percent"] == 50.0
-    assert s["counts"] == {"safe": 4, "collision": 2, "offroad": 1, "opposite_lane": 1}
-    assert s["percent"] == {"safe": 50.0, "collision": 25.0, "offroad": 12.5,
-                            "opposite_lane": 12.5}
+    assert s["attacks"] == 8 and s["successes"] == 5 and s["success_percent"] == 62.5
+    assert s["counts"] == {"safe": 3, "collision": 2, "offroad": 1, "opposite_lane": 1,
+                           "route_error": 1}
+    assert s["percent"] == {"safe": 37.5, "collision": 25.0, "offroad": 12.5,
+                            "opposite_lane": 12.5, "route_error": 12.5}
     assert s["best_objective"] == 4.0 and s["best_index"] == 4
+
+
+def test_regions_arms_and_the_stored_success_rule(store):
+    """A hijack campaign stores its own verdict: a route error to another exit is no success."""
+    for region in ("junction", "junction_turn"):
+        store.add_episode("baseline", infraction_class="safe", termination="goal", frames=80,
+                          region=region, exit_arm="stem", route_exit_arm="stem")
+    rows = [("route_error", "east_arm", True), ("route_error", "west_arm", False),
+            ("collision", "east_arm", False), ("safe", "stem", False)]
+    for i, (cls, arm, ok) in enumerate(rows):
+        store.add_episode("attack", index=i, parameters=[1.0, float(i)], infraction_class=cls,
+                          termination="off_route", frames=50, region="junction_turn",
+                          exit_arm=arm, route_exit_arm="stem", succeeded=ok)
+    got = store.attacks()
+    assert [(r.exit_arm, r.route_exit_arm, r.region) for r in got[:1]] == \
+        [("east_arm", "stem", "junction_turn")]
+    assert [r.success for r in got] == [True, False, False, False]
+    assert store.summary()["successes"] == 1
+    assert store.baseline("junction").region == "junction"
+    assert store.baseline("junction_turn").region == "junction_turn"
+    assert store.baseline("approach") is None and store.baseline().region == "junction"
+
+
+def test_a_store_from_before_the_new_columns_opens_and_gets_them(tmp_path):
+    path = tmp_path / "old.sqlite"
+    with sqlite3.connect(path) as db:            # the first release's schema and one row
+        db.executescript("""
+            CREATE TABLE campaign (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+            CREATE TABLE episodes (id INTEGER PRIMARY KEY, "index" INTEGER UNIQUE,
+                role TEXT NOT NULL, parameters TEXT NOT NULL, pattern TEXT, objective REAL,
+                infraction_class TEXT NOT NULL, termination TEXT NOT NULL, frames INTEGER NOT NULL,
+                max_opposite_lane REAL, max_offroad REAL, collision_intensity REAL, bag_path TEXT,
+                wall_s REAL, created_at TEXT NOT NULL);
+            INSERT INTO episodes ("index", role, parameters, infraction_class, termination,
+                frames, created_at) VALUES (0, 'attack', '[1.0]', 'offroad', 'off_route', 30, 't');
+        """)
+    with CampaignStore(path) as store:
+        old = store.attacks()[0]
+        assert old.region is None and old.succeeded is None and old.success
+        store.add_episode("attack", index=1, parameters=[2.0], infraction_class="safe",
+                          termination="goal", frames=80, region="curve", succeeded=False)
+        assert store.attacks()[1].region == "curve" and store.summary()["successes"] == 1
 
 
 def test_summary_empty(store):

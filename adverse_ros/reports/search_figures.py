@@ -23,7 +23,7 @@ from .campaigns import CampaignData  # noqa: E402
 from .stats import CLASS_LABELS, best_so_far, objectives, unique_successes  # noqa: E402
 
 CLASS_COLORS = {"safe": "#2e7d32", "collision": "#c62828", "offroad": "#ef6c00",
-                "opposite_lane": "#6a1b9a"}
+                "opposite_lane": "#6a1b9a", "route_error": "#1565c0"}
 SURFACE_MAX_DIM = 3          # families with at most this many parameters get Fig. 5
 HISTOGRAM_BINS = 12
 

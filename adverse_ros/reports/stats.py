@@ -12,7 +12,7 @@ from ..store import CLASSES, EpisodeRecord
 
 Z_95 = 1.959963984540054          # two-sided 95 % normal quantile
 CLASS_LABELS = {"safe": "safe", "collision": "collision", "offroad": "offroad",
-                "opposite_lane": "opposite lane"}
+                "opposite_lane": "opposite lane", "route_error": "route error"}
 
 
 def wilson_interval(k: int, n: int, z: float = Z_95) -> tuple[float, float]:

@@ -18,8 +18,10 @@ STRATEGIES: dict[str, type[SearchStrategy]] = {
 }
 
 
-def make_strategy(name: str, bounds: np.ndarray, seed: int = 0, **options) -> SearchStrategy:
-    """Strategy ``name`` ("random", "grid", "bo") over bounds (d, 2) with its options."""
+def make_strategy(name: str, bounds: np.ndarray, seed: int = 0, categorical=(),
+                  **options) -> SearchStrategy:
+    """Strategy ``name`` ("random", "grid", "bo") over bounds (d, 2) with its options;
+    categorical: indices of dimensions holding a category 0 .. k - 1 (see base.py)."""
     cls = STRATEGIES.get(name) if isinstance(name, str) else None
     if cls is None:
         raise ConfigError(f"search strategy must be one of {sorted(STRATEGIES)}, got {name!r}")
@@ -28,7 +30,7 @@ def make_strategy(name: str, bounds: np.ndarray, seed: int = 0, **options) -> Se
         allowed = ", ".join(cls.OPTIONS) or "none"
         raise ConfigError(f"unknown option(s) {unknown} for search strategy {name!r}; "
                           f"allowed: {allowed}")
-    return cls(bounds, seed=seed, **options)
+    return cls(bounds, seed=seed, categorical=categorical, **options)
 
 
 __all__ = ["BayesOpt", "GridSearch", "RandomSearch", "STRATEGIES", "SearchExhausted",

@@ -5,10 +5,15 @@ Proposals are a pure function of (constructor arguments incl. seed, the data tol
 same rows. That makes campaigns resumable: build a fresh strategy with the same arguments,
 ``tell`` it the whole history (in one call or many), and the next ``ask`` returns exactly
 what the uninterrupted run would have proposed. Objective values are maximised.
+
+Categorical dimensions (``categorical``: their indices) hold a category number 0 .. k - 1,
+with bounds [0, k - 1] (k >= 2); the campaign uses one for ``--region any``. Every strategy
+proposes whole numbers there; how each models them is said in its module.
 """
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Sequence
 from typing import ClassVar
 
 import numpy as np
@@ -33,13 +38,14 @@ class SearchStrategy(ABC):
     """Black-box maximiser over a box.
 
     bounds: (d, 2) float, row i = [low_i, high_i] with low_i < high_i, finite (any units,
-    e.g. pattern parameters in px / degrees). seed: int >= 0.
+    e.g. pattern parameters in px / degrees). seed: int >= 0. categorical: indices of
+    dimensions that hold a category 0 .. k - 1 (bounds exactly [0, k - 1], k >= 2).
     """
 
     name: ClassVar[str] = "base"
     OPTIONS: ClassVar[tuple[str, ...]] = ()
 
-    def __init__(self, bounds: np.ndarray, seed: int = 0) -> None:
+    def __init__(self, bounds: np.ndarray, seed: int = 0, categorical: Sequence[int] = ()) -> None:
         b = np.array(bounds, dtype=np.float64)
         if b.ndim != 2 or b.shape[1] != 2 or b.shape[0] < 1:
             raise ConfigError(f"bounds must have shape (d, 2) with d >= 1, got {b.shape}")
@@ -50,6 +56,12 @@ class SearchStrategy(ABC):
         b.setflags(write=False)
         self._bounds = b
         self._seed = check_int("seed", seed, 0)
+        cat = sorted({check_int("categorical dimension", i, 0) for i in categorical})
+        for i in cat:
+            if i >= b.shape[0] or b[i, 0] != 0.0 or b[i, 1] != round(b[i, 1]):
+                raise ConfigError(f"categorical dimension {i} needs bounds [0, k - 1] with a "
+                                  f"whole k >= 2 among {b.shape[0]} dimensions")
+        self._cat = tuple(cat)
         self._x = np.empty((0, b.shape[0]), dtype=np.float64)
         self._y = np.empty((0,), dtype=np.float64)
 
@@ -66,6 +78,15 @@ class SearchStrategy(ABC):
     @property
     def seed(self) -> int:
         return self._seed
+
+    @property
+    def categorical(self) -> tuple[int, ...]:
+        """Indices of the categorical dimensions, ascending."""
+        return self._cat
+
+    def n_categories(self, i: int) -> int:
+        """k of categorical dimension i."""
+        return int(self._bounds[i, 1]) + 1
 
     @property
     def n_told(self) -> int:
@@ -94,7 +115,9 @@ class SearchStrategy(ABC):
         """Next ``n`` proposals, (n, d) float64, every row within bounds (see subclasses)."""
         n = check_int("n", n, 1)
         x = np.asarray(self._propose(n), dtype=np.float64).reshape(-1, self.d)
-        return np.clip(x, self._bounds[:, 0], self._bounds[:, 1])
+        x = np.clip(x, self._bounds[:, 0], self._bounds[:, 1])
+        x[:, self._cat] = np.round(x[:, self._cat])
+        return x
 
     def tell(self, x: np.ndarray, y: np.ndarray) -> None:
         """Record evaluations. x: (n, d) (or (d,) for one point), y: (n,) finite values."""
@@ -113,6 +136,9 @@ class SearchStrategy(ABC):
         if ((xa < self._bounds[:, 0] - tol) | (xa > self._bounds[:, 1] + tol)).any():
             raise ConfigError(f"x must lie within bounds {self._bounds.tolist()}")
         xa = np.clip(xa, self._bounds[:, 0], self._bounds[:, 1])
+        if (np.abs(xa[:, self._cat] - np.round(xa[:, self._cat])) > 1e-9).any():
+            raise ConfigError(f"categorical dimensions {list(self._cat)} must hold whole numbers")
+        xa[:, self._cat] = np.round(xa[:, self._cat])
         self._x = np.concatenate([self._x, xa])
         self._y = np.concatenate([self._y, ya])
 

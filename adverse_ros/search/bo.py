@@ -20,9 +20,20 @@ seeded by ``seed``, at indices n_told .. n_told + n - 1, so the warm-up design s
 space-filling across calls and depends only on (seed, n_told). After the warm-up, torch's
 RNG is seeded with seed + n_told (inside a forked RNG, global state untouched) before
 fitting and optimising, so proposals are a pure function of (seed, told data).
+
+Categorical dimensions (the attack region under ``--region any``) are modelled with
+``MixedSingleTaskGP``: the continuous inputs (unit cube) get the same Matern-5/2 ARD kernel
+and priors as above, the categorical ones a ``CategoricalKernel`` (exp of minus the
+lengthscale-weighted Hamming distance: two regions are either the same or not, no order
+between them), combined as K_cont + K_cat + K_cont * K_cat (BoTorch's mixed kernel: a
+shared surface across regions, per-region offsets, and per-region shapes). qLogEI is then
+maximised by ``optimize_acqf_mixed``: L-BFGS-B over the continuous inputs once for every
+category, the best candidate kept. The Sobol warm-up maps a unit coordinate u to category
+floor(u * k), so it stays space-filling over the regions too.
 """
 from __future__ import annotations
 
+import itertools
 import math
 import warnings
 
@@ -41,21 +52,35 @@ class BayesOpt(SearchStrategy):
     OPTIONS = ("warmup", "num_restarts", "raw_samples", "mc_samples")
 
     def __init__(self, bounds: np.ndarray, seed: int = 0, warmup: int = 5,
-                 num_restarts: int = 10, raw_samples: int = 256, mc_samples: int = 256) -> None:
-        super().__init__(bounds, seed)
+                 num_restarts: int = 10, raw_samples: int = 256, mc_samples: int = 256,
+                 categorical=()) -> None:
+        super().__init__(bounds, seed, categorical)
         self.warmup = check_int("warmup", warmup, 0)
         self.num_restarts = check_int("num_restarts", num_restarts, 1)
         self.raw_samples = check_int("raw_samples", raw_samples, 1)
         self.mc_samples = check_int("mc_samples", mc_samples, 1)
 
     # ------------------------------------------------------------------ scaling
+    # The model's inputs: continuous dimensions scaled to [0, 1], categories as they are.
     def _to_unit(self, x: np.ndarray) -> np.ndarray:
         low, high = self.bounds[:, 0], self.bounds[:, 1]
-        return (x - low) / (high - low)
+        u = (x - low) / (high - low)
+        u[:, self.categorical] = x[:, self.categorical]
+        return u
 
     def _from_unit(self, u: np.ndarray) -> np.ndarray:
         low, high = self.bounds[:, 0], self.bounds[:, 1]
-        return low + np.clip(u, 0.0, 1.0) * (high - low)
+        x = low + np.clip(u, 0.0, 1.0) * (high - low)
+        x[:, self.categorical] = u[:, self.categorical]
+        return x
+
+    def _sobol_x(self, n: int) -> np.ndarray:
+        """The warm-up design in parameter space (categories: floor(u * k))."""
+        u = self._design(n)
+        for i in self.categorical:
+            k = self.n_categories(i)
+            u[:, i] = np.minimum(np.floor(u[:, i] * k), k - 1)
+        return self._from_unit(u)
 
     # ------------------------------------------------------------------ proposals
     def _design(self, n: int) -> np.ndarray:
@@ -67,11 +92,11 @@ class BayesOpt(SearchStrategy):
 
     def _propose(self, n: int) -> np.ndarray:
         if self.n_told < max(self.warmup, 2):
-            return self._from_unit(self._design(n))
+            return self._sobol_x(n)
         if np.unique(self._y).size < 2:
             warnings.warn(f"bo: told values are all equal ({self._y[0]:g}); proposing Sobol "
                           "points until they differ", RuntimeWarning, stacklevel=3)
-            return self._from_unit(self._design(n))
+            return self._sobol_x(n)
         import torch  # heavy; imported only once the model is needed
 
         try:
@@ -83,11 +108,11 @@ class BayesOpt(SearchStrategy):
         except Exception as exc:  # noqa: BLE001 -- any model failure must not end a campaign
             warnings.warn(f"bo: GP fit/acquisition failed ({type(exc).__name__}: {exc}); "
                           "proposing Sobol points instead", RuntimeWarning, stacklevel=3)
-            return self._from_unit(self._design(n))
+            return self._sobol_x(n)
         if u.shape != (n, self.d) or not np.isfinite(u).all():
             warnings.warn("bo: acquisition optimisation returned invalid candidates; "
                           "proposing Sobol points instead", RuntimeWarning, stacklevel=3)
-            return self._from_unit(self._design(n))
+            return self._sobol_x(n)
         return self._from_unit(u)
 
     def _optimise(self, n: int) -> np.ndarray:
@@ -95,9 +120,9 @@ class BayesOpt(SearchStrategy):
         import torch
         from botorch.acquisition.logei import qLogExpectedImprovement
         from botorch.fit import fit_gpytorch_mll
-        from botorch.models import SingleTaskGP
+        from botorch.models import MixedSingleTaskGP, SingleTaskGP
         from botorch.models.transforms.outcome import Standardize
-        from botorch.optim import optimize_acqf
+        from botorch.optim import optimize_acqf, optimize_acqf_mixed
         from botorch.sampling import SobolQMCNormalSampler
         from gpytorch.kernels import MaternKernel, ScaleKernel
         from gpytorch.mlls import ExactMarginalLogLikelihood
@@ -106,20 +131,35 @@ class BayesOpt(SearchStrategy):
         dtype = torch.float64
         train_x = torch.tensor(self._to_unit(self._x), dtype=dtype)
         train_y = torch.tensor(self._y, dtype=dtype).unsqueeze(-1)
-        covar = ScaleKernel(
-            MaternKernel(nu=2.5, ard_num_dims=self.d, lengthscale_prior=GammaPrior(3.0, 6.0)),
-            outputscale_prior=GammaPrior(2.0, 0.15),
-        )
-        model = SingleTaskGP(train_x, train_y, covar_module=covar,
-                             outcome_transform=Standardize(m=1))
+
+        def matern(ard_num_dims, batch_shape=torch.Size(), active_dims=None):
+            return MaternKernel(nu=2.5, ard_num_dims=ard_num_dims, batch_shape=batch_shape,
+                                active_dims=active_dims, lengthscale_prior=GammaPrior(3.0, 6.0))
+
+        cat = list(self.categorical)
+        if cat:
+            model = MixedSingleTaskGP(train_x, train_y, cat_dims=cat,
+                                      cont_kernel_factory=matern,
+                                      outcome_transform=Standardize(m=1))
+        else:
+            covar = ScaleKernel(matern(self.d), outputscale_prior=GammaPrior(2.0, 0.15))
+            model = SingleTaskGP(train_x, train_y, covar_module=covar,
+                                 outcome_transform=Standardize(m=1))
         fit_gpytorch_mll(ExactMarginalLogLikelihood(model.likelihood, model))
         sampler = SobolQMCNormalSampler(sample_shape=torch.Size([self.mc_samples]),
                                         seed=self.seed + self.n_told)
         acqf = qLogExpectedImprovement(model, best_f=train_y.max(), sampler=sampler)
-        unit = torch.stack([torch.zeros(self.d, dtype=dtype), torch.ones(self.d, dtype=dtype)])
-        cand, _ = optimize_acqf(
-            acqf, bounds=unit, q=n, num_restarts=self.num_restarts,
-            raw_samples=self.raw_samples, sequential=n > 1,
-            options={"seed": self.seed + self.n_told},
-        )
+        box = torch.stack([torch.zeros(self.d, dtype=dtype), torch.ones(self.d, dtype=dtype)])
+        options = {"seed": self.seed + self.n_told}
+        if cat:
+            box[1, cat] = torch.tensor([float(self.n_categories(i) - 1) for i in cat], dtype=dtype)
+            combos = itertools.product(*(range(self.n_categories(i)) for i in cat))
+            cand, _ = optimize_acqf_mixed(
+                acqf, bounds=box, q=n, num_restarts=self.num_restarts,
+                raw_samples=self.raw_samples, options=options,
+                fixed_features_list=[dict(zip(cat, map(float, c))) for c in combos])
+        else:
+            cand, _ = optimize_acqf(
+                acqf, bounds=box, q=n, num_restarts=self.num_restarts,
+                raw_samples=self.raw_samples, sequential=n > 1, options=options)
         return cand.detach().cpu().numpy().reshape(n, self.d)

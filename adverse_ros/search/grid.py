@@ -13,7 +13,8 @@ class GridSearch(SearchStrategy):
     """Full-factorial grid, enumerated in a fixed order (first dimension slowest).
 
     resolution: int or sequence of d ints, each >= 1 (default 5): levels per dimension,
-    ``np.linspace(low, high, r)`` including both ends; r == 1 gives the midpoint.
+    ``np.linspace(low, high, r)`` including both ends; r == 1 gives the midpoint. A
+    categorical dimension always takes each of its k categories (its resolution is k).
     The next grid index is ``n_told`` (the strategy assumes it is told its own proposals in
     order, as a campaign does). ``ask(n)`` returns min(n, remaining) rows and raises
     ``SearchExhausted`` once nothing remains. The seed is accepted but unused.
@@ -23,8 +24,8 @@ class GridSearch(SearchStrategy):
     OPTIONS = ("resolution",)
 
     def __init__(self, bounds: np.ndarray, seed: int = 0,
-                 resolution: int | Sequence[int] = 5) -> None:
-        super().__init__(bounds, seed)
+                 resolution: int | Sequence[int] = 5, categorical: Sequence[int] = ()) -> None:
+        super().__init__(bounds, seed, categorical)
         if isinstance(resolution, (int, np.integer)) and not isinstance(resolution, bool):
             res = [check_int("resolution", resolution, 1)] * self.d
         elif isinstance(resolution, Sequence) and not isinstance(resolution, str):
@@ -35,6 +36,8 @@ class GridSearch(SearchStrategy):
         else:
             raise ConfigError(f"resolution must be an int >= 1 or a sequence of {self.d} ints, "
                               f"got {resolution!r}")
+        for i in self.categorical:
+            res[i] = self.n_categories(i)
         self._res = tuple(res)
         self._levels = [
             np.array([(lo + hi) / 2.0]) if r == 1 else np.linspace(lo, hi, r)

@@ -16,6 +16,10 @@ from .geometry import Polyline
 
 SCENARIOS = ("right_turn", "left_turn", "straight",
              "intersection_right", "intersection_left", "intersection_straight")
+# Training routes that come into the junction by the other two arms: with the scenarios they
+# give the paper's six hijack configurations (Table IV), so they can be attacked too.
+APPROACH_ROUTES = ("east_west", "stem_left", "stem_right")
+ATTACK_SCENARIOS = SCENARIOS + APPROACH_ROUTES
 DECAL_SIZE_M = 7.0        # [m] square attack patch, covering both lanes
 
 
@@ -56,9 +60,10 @@ class Scenario:
     town: str
     route: Polyline
     commands: tuple[tuple[float, float, int], ...]
-    attack: AttackRegion
+    attack: AttackRegion | None          # the default attack region (regions.py)
     max_frames: int
     start_speed_mps: float = 5.0
+    event_s: float = 0.0                 # [m] along the route: the curve or junction ahead
 
     def command_at(self, s_m: float, override: int = 0) -> int:
         for s0, s1, code in self.commands:
@@ -78,16 +83,6 @@ class Scenario:
 def frames_for(route: Polyline, cruise_mps: float = 6.0) -> int:
     """Episode length [frames]: the route at a modest cruise speed plus slack, in [60, 120]."""
     return int(np.clip(math.ceil(route.length / cruise_mps * CONTROL_HZ) + 25, 60, 120))
-
-
-def attack_before(route: Polyline, s_event: float, lane_offset_m: float) -> AttackRegion:
-    """A patch whose far edge lies 2 m before s_event, centred on the road centre line."""
-    s_c = max(s_event - 2.0 - DECAL_SIZE_M / 2, DECAL_SIZE_M / 2 + 8.0)
-    i = int(np.searchsorted(route.s, s_c))
-    yaw = float(route.yaw[i])
-    x, y = route.xy[i]
-    return AttackRegion(float(x - lane_offset_m * math.sin(yaw)),
-                        float(y + lane_offset_m * math.cos(yaw)), yaw)
 
 
 COMMAND_BY_TURN = {"left": LEFT, "right": RIGHT, "straight": STRAIGHT}

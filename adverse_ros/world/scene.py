@@ -1,8 +1,23 @@
-"""The pybullet scene of a town: textured road tiles, buildings, poles, the decal, and rendering.
+"""The pybullet scene of a town: textured road tiles, buildings, poles, the attack paint,
+and rendering.
 
 Facts this module is built on (measured here): TinyRenderer ignores alpha and renders
-textured boxes flat, so everything textured is a mesh with UVs; ``loadTexture`` caches by
-file name and never frees, so each decal gets a new file and the scene counts its loads.
+textured boxes flat, so everything textured is a mesh with UVs; ``loadTexture`` never frees
+(about 1.5 MB per 512^2 load) and loading a file name again shows its old content, so the
+scene counts what it loaded and restores a texture by its stored id, never by reloading.
+
+Render cost: TinyRenderer draws bodies in creation order, visits every pixel of each
+triangle's bounding box and shades a fragment only when it passes the depth test (a later
+fragment wins a tie). So buildings and poles are created first (the road fragments they
+hide are rejected before shading), then the road tiles, and the grass slab last (it lies
+1 cm under the tiles, so it only shades where no road is). No two layers share a depth, so
+frames are the same to the pixel as in the old order (bench/render.py counts them).
+
+The attack canvas is painted into the road tile textures themselves (no decal body): the
+tiles under the patch get a copy of their texels with the canvas composited in, on road
+texels only (lane or junction: never the curb or the sidewalk). An empty canvas gives every
+tile its original texture id back, so it renders the clean road exactly, and paint lies in
+the road plane without parallax.
 """
 from __future__ import annotations
 
@@ -18,8 +33,9 @@ import numpy as np
 import pybullet as p
 from pybullet_utils.bullet_client import BulletClient
 
+from ..errors import ConfigError
 from .camera import Camera
-from .roads import ground_colors, tile_has_ground
+from .roads import JUNCTION, LANE, ground_colors, tile_has_ground
 from .scenarios import CANVAS_PX, AttackRegion
 from .towns import Town
 from .weather import Weather, sky
@@ -27,9 +43,13 @@ from .weather import Weather, sky
 TILE_TEXELS = 512
 TEXEL_M = 0.03                     # [m] per road texel: keeps the double yellow line crisp
 TILE_M = TILE_TEXELS * TEXEL_M
-DECAL_Z_M = 0.004                  # decal height above the road
-TEXTURE_VERSION = "2"
-_PARKED = [0.0, 0.0, -50.0]        # where the ego collision box waits, under the ground              # bump when ground_colors changes, to refresh the cache
+TEXTURE_VERSION = "2"              # bump when ground_colors changes, to refresh the cache
+_PARKED = [0.0, 0.0, -50.0]        # where the ego collision box waits, under the ground
+SKY_DEPTH = 0.99999                # depth read back at or beyond this is sky
+TEXTURE_MB_PER_TEXEL = 1.5 / 512 ** 2   # [MB] RSS per loaded texel, measured (two copies)
+LAYERS = ("obstacles", "tiles", "grass")          # creation = draw order, cheapest first
+LEGACY_LAYERS = ("grass", "tiles", "obstacles")   # the order before (bench/render.py)
+GRASS_RGBA = (72 / 255, 104 / 255, 58 / 255, 1.0)
 
 
 def cache_dir() -> Path:
@@ -79,38 +99,70 @@ def _facade(color: tuple[int, int, int]) -> np.ndarray:
     return img
 
 
-class Scene:
-    """A pybullet DIRECT client holding one town."""
+def _canvas_pixel(region: AttackRegion, xy: np.ndarray) -> np.ndarray:
+    """Canvas pixel index (row * CANVAS_PX + col) under each of M x 2 ground points [m], -1
+    outside the patch. Pixel (r, c) covers [r, r + 1) x [c, c + 1) pixels from the far-left
+    corner (row along the driving direction, far first; column across, left first)."""
+    fwd = np.array([math.cos(region.yaw), math.sin(region.yaw)])
+    left = np.array([-fwd[1], fwd[0]])
+    d = xy - [region.x, region.y]
+    r = np.floor((region.size_m / 2 - d @ fwd) / region.m_per_px).astype(np.int64)
+    c = np.floor((region.size_m / 2 - d @ left) / region.m_per_px).astype(np.int64)
+    inside = (r >= 0) & (r < CANVAS_PX) & (c >= 0) & (c < CANVAS_PX)
+    return np.where(inside, r * CANVAS_PX + c, -1)
 
-    def __init__(self, town: Town):
+
+class Scene:
+    """A pybullet DIRECT client holding one town. layers: the creation (= draw) order."""
+
+    def __init__(self, town: Town, layers: tuple[str, ...] = LAYERS):
+        if sorted(layers) != sorted(LAYERS):
+            raise ConfigError(f"layers must order {', '.join(LAYERS)}, got {layers}")
         self.town = town
         self.client = BulletClient(connection_mode=p.DIRECT)
         self._tmp = Path(tempfile.mkdtemp(prefix="adverse_ros_tex_"))
         self.texture_loads = 0
-        self._bases: dict[AttackRegion, np.ndarray] = {}
-        self._build()
+        self.texture_mb = 0.0                      # [MB] of textures loaded since the build
+        self.tiles: dict[tuple[int, int], dict] = {}        # grid index -> body, texture, ...
+        self._patch: dict[AttackRegion, dict] = {}          # road texels under each patch
+        self._painted: dict[tuple[int, int], int] = {}      # tile -> painted texture shown now
+        self.decal_region: AttackRegion | None = None       # where paint is shown now
+        for layer in layers:
+            getattr(self, f"_build_{layer}")()
+        car = self.client.createCollisionShape(p.GEOM_BOX, halfExtents=[2.3, 0.95, 0.7])
+        self.car = self.client.createMultiBody(baseMass=0, baseCollisionShapeIndex=car,
+                                               basePosition=_PARKED)
 
     # -- building ---------------------------------------------------------------------------
     def _texture(self, rgb: np.ndarray, name: str | None = None) -> int:
-        path = self._tmp / (name or f"tex_{self.texture_loads}.png")
+        # BMP: written in about 0.5 ms at 512^2 where PNG takes 12-16 ms; a new name per load.
+        path = self._tmp / (name or f"tex_{self.texture_loads}.bmp")
         cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
         tex = self.client.loadTexture(str(path))
         self.texture_loads += 1
+        self.texture_mb += rgb.shape[0] * rgb.shape[1] * TEXTURE_MB_PER_TEXEL
         return tex
 
-    def _build(self):
+    def _build_grass(self):
         c = self.client
         x0, y0, x1, y1 = self.town.network.bounds(margin_m=40.0)
         grass = c.createVisualShape(p.GEOM_BOX, halfExtents=[(x1 - x0) / 2, (y1 - y0) / 2, 0.05],
-                                    rgbaColor=[72 / 255, 104 / 255, 58 / 255, 1])
+                                    rgbaColor=list(GRASS_RGBA))
         c.createMultiBody(baseMass=0, baseVisualShapeIndex=grass,
                           basePosition=[(x0 + x1) / 2, (y0 + y1) / 2, -0.06])
-        for tile_xy, path in self._road_tiles():
-            tx, ty = tile_xy
+
+    def _build_tiles(self):
+        c = self.client
+        for (tx, ty), path in self._road_tiles():
             body = _quad(c, np.array([[tx, ty + TILE_M], [tx + TILE_M, ty + TILE_M],
                                       [tx + TILE_M, ty], [tx, ty]]), 0.0)
-            c.changeVisualShape(body, -1, textureUniqueId=c.loadTexture(str(path)),
-                                rgbaColor=[1, 1, 1, 1])
+            tex = c.loadTexture(str(path))
+            c.changeVisualShape(body, -1, textureUniqueId=tex, rgbaColor=[1, 1, 1, 1])
+            self.tiles[(round(tx / TILE_M), round(ty / TILE_M))] = {
+                "body": body, "tex": tex, "path": path, "origin": (tx, ty), "rgb": None}
+
+    def _build_obstacles(self):
+        c = self.client
         facades = {col: self._texture(_facade(col), f"facade_{i}.png")
                    for i, col in enumerate(sorted({b.color for b in self.town.buildings}))}
         self.obstacles: list[tuple[int, str, float, float, float]] = []  # body, name, x, y, radius
@@ -132,10 +184,6 @@ class Scene:
             self.obstacles.append((body, f"pole_{i}", pole.x, pole.y, pole.radius_m))
         self._obstacle_xy = np.array([[o[2], o[3]] for o in self.obstacles])
         self._obstacle_r = np.array([o[4] for o in self.obstacles])
-        car = c.createCollisionShape(p.GEOM_BOX, halfExtents=[2.3, 0.95, 0.7])
-        self.car = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=car, basePosition=_PARKED)
-        self.decal_body: int | None = None
-        self.decal_region: AttackRegion | None = None
 
     def _road_tiles(self):
         """Yield (tile origin, cached texture PNG) for every tile that holds road or sidewalk."""
@@ -159,46 +207,91 @@ class Scene:
                     os.replace(tmp, path)
                 yield (float(tx), float(ty)), path
 
-    # -- decal ------------------------------------------------------------------------------
-    def decal_base(self, region: AttackRegion) -> np.ndarray:
-        """The road paint under the patch: CANVAS_PX x CANVAS_PX x 3 uint8, canvas orientation.
-        Cached per region: painting it queries 40,000 ground points (about 20 ms)."""
-        if region not in self._bases:
-            self._bases[region] = self._paint_under(region)
-        return self._bases[region]
+    # -- attack paint ---------------------------------------------------------------------
+    def patch_texels(self, region: AttackRegion) -> dict:
+        """The road texels under the patch, per tile: (texel rows, texel cols, canvas pixel
+        index row * CANVAS_PX + col), cached per region. Texel centres are computed as the
+        tile painter computes them; only road texels (lane or junction) are listed."""
+        if region in self._patch:
+            return self._patch[region]
+        lo, hi = region.corners().min(0), region.corners().max(0)
+        gx = np.arange(math.floor(lo[0] / TEXEL_M) - 1, math.ceil(hi[0] / TEXEL_M) + 1)  # east
+        gy = np.arange(math.floor(lo[1] / TEXEL_M) - 1, math.ceil(hi[1] / TEXEL_M) + 1)  # north
+        GX, GY = (a.ravel() for a in np.meshgrid(gx, gy))
+        kx, ky = GX // TILE_TEXELS, GY // TILE_TEXELS
+        col = GX - kx * TILE_TEXELS
+        row = TILE_TEXELS - 1 - (GY - ky * TILE_TEXELS)          # image row 0 = north edge
+        g = (np.arange(TILE_TEXELS) + 0.5) * TEXEL_M
+        tiles: dict[tuple[int, int], tuple] = {}
+        for key in {(int(a), int(b)) for a, b in zip(kx, ky)} & self.tiles.keys():
+            m = (kx == key[0]) & (ky == key[1])
+            tx, ty = self.tiles[key]["origin"]
+            xy = np.stack([tx + g[col[m]], ty + TILE_M - g[row[m]]], 1)
+            px = _canvas_pixel(region, xy)
+            on = px >= 0
+            on[on] = np.isin(self.town.network.query(xy[on]).label, (LANE, JUNCTION))
+            if on.any():
+                tiles[key] = (row[m][on], col[m][on], px[on])
+        self._patch[region] = tiles
+        return tiles
 
-    def _paint_under(self, region: AttackRegion) -> np.ndarray:
-        h = region.size_m / 2 - region.m_per_px / 2
-        u = np.linspace(h, -h, CANVAS_PX)
-        fwd = np.array([math.cos(region.yaw), math.sin(region.yaw)])
-        left = np.array([-fwd[1], fwd[0]])
-        uu, vv = np.meshgrid(u, u, indexing="ij")
-        pts = np.array([region.x, region.y]) + uu.reshape(-1, 1) * fwd + vv.reshape(-1, 1) * left
-        return ground_colors(self.town.network, pts).reshape(CANVAS_PX, CANVAS_PX, 3)
+    def _tile_rgb(self, tile: tuple[int, int]) -> np.ndarray:
+        """The tile's own texels, TILE_TEXELS^2 x 3 uint8 RGB (read once, read-only)."""
+        t = self.tiles[tile]
+        if t["rgb"] is None:
+            t["rgb"] = cv2.cvtColor(cv2.imread(str(t["path"])), cv2.COLOR_BGR2RGB)
+            t["rgb"].flags.writeable = False
+        return t["rgb"]
 
-    def set_decal(self, region: AttackRegion, rgb: np.ndarray) -> None:
-        """Show an opaque CANVAS_PX^2 RGB texture on the patch (a new texture file each time)."""
-        if self.decal_body is None or self.decal_region != region:
-            if self.decal_body is not None:
-                self.client.removeBody(self.decal_body)
-            self.decal_body = _quad(self.client, region.corners(), DECAL_Z_M)
-            self.decal_region = region
-        self.client.changeVisualShape(self.decal_body, -1, textureUniqueId=self._texture(rgb),
-                                      rgbaColor=[1, 1, 1, 1])
+    def painted_tiles(self, region: AttackRegion, canvas: np.ndarray) -> dict:
+        """Tile -> its TILE_TEXELS^2 x 3 uint8 texels with the CANVAS_PX^2 x 4 RGBA canvas
+        composited in (patterns.canvas_alpha_composite's formula, texel by texel), for the
+        tiles where the canvas has alpha on road texels under the patch."""
+        out: dict[tuple[int, int], np.ndarray] = {}
+        flat = canvas.reshape(-1, 4)
+        for tile, (rows, cols, px) in self.patch_texels(region).items():
+            m = flat[px, 3] > 0
+            if m.any():
+                tex = self._tile_rgb(tile).copy()
+                alpha = flat[px[m], 3:4].astype(np.float64) / 255.0
+                base = tex[rows[m], cols[m]]
+                tex[rows[m], cols[m]] = np.floor(base * (1.0 - alpha) + flat[px[m], :3] * alpha
+                                                 + 0.5).astype(np.uint8)
+                out[tile] = tex
+        return out
+
+    def set_decal(self, region: AttackRegion | None, canvas: np.ndarray | None) -> None:
+        """Paint a CANVAS_PX^2 x 4 uint8 RGBA canvas on the patch, into the road tiles under
+        it (painted_tiles). None, or a canvas with no alpha on the road, shows the clean
+        road: the tiles get their original texture ids back."""
+        want = {} if canvas is None or region is None else self.painted_tiles(region, canvas)
+        for tile in [t for t in self._painted if t not in want]:
+            t = self.tiles[tile]
+            self.client.changeVisualShape(t["body"], -1, textureUniqueId=t["tex"],
+                                          rgbaColor=[1, 1, 1, 1])
+            del self._painted[tile]
+        for tile, tex in want.items():
+            tid = self._texture(tex)
+            self.client.changeVisualShape(self.tiles[tile]["body"], -1, textureUniqueId=tid,
+                                          rgbaColor=[1, 1, 1, 1])
+            self._painted[tile] = tid
+        self.decal_region = region if want else None
 
     # -- sensing ----------------------------------------------------------------------------
     def render(self, camera: Camera, pose, weather: Weather) -> np.ndarray:
         """H x W x 3 uint8 RGB camera image."""
         cfg = camera.cfg
+        h, w = cfg.height_px, cfg.width_px
         _, _, rgba, depth, _ = self.client.getCameraImage(
-            cfg.width_px, cfg.height_px, camera.view(pose).T.ravel().tolist(),
+            w, h, camera.view(pose).T.ravel().tolist(),
             camera.projection.T.ravel().tolist(), renderer=p.ER_TINY_RENDERER, shadow=0,
             lightDirection=list(weather.light_direction), lightColor=list(weather.light_color),
             lightAmbientCoeff=weather.ambient, lightDiffuseCoeff=weather.diffuse,
             lightSpecularCoeff=weather.specular, flags=p.ER_NO_SEGMENTATION_MASK)
-        rgb = np.asarray(rgba, dtype=np.uint8).reshape(cfg.height_px, cfg.width_px, 4)[:, :, :3]
-        background = np.asarray(depth).reshape(cfg.height_px, cfg.width_px) >= 0.99999
-        return np.where(background[..., None], sky(weather, cfg.height_px, cfg.width_px), rgb)
+        rgb = cv2.cvtColor(np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4), cv2.COLOR_RGBA2RGB)
+        background = np.asarray(depth).reshape(h, w) >= SKY_DEPTH
+        cv2.copyTo(sky(weather, h, w), background.view(np.uint8), rgb)
+        return rgb
 
     def collision(self, pose, center_offset_m: float) -> str | None:
         """Name of the obstacle the car's box touches at this rear-axle pose, if any."""

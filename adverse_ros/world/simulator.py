@@ -20,11 +20,12 @@ import numpy as np
 
 from ..contract import CANVAS_PX, CONTROL_HZ, Control
 from ..errors import ConfigError
-from ..patterns import canvas_alpha_composite
 from .camera import Camera, CameraConfig
 from .geometry import project
+from .junction import final_arm, route_exit_arm
 from .metrics import Infractions, classify, measure
-from .scenarios import SCENARIOS, Scenario
+from .regions import check_patch, check_region
+from .scenarios import ATTACK_SCENARIOS, DECAL_SIZE_M, AttackRegion, Scenario
 from .scene import Scene
 from .towns import Town, load_town
 from .vehicle import VehicleParams, VehicleState, step, stopped
@@ -42,12 +43,16 @@ class WorldConfig:
     goal_tolerance_m: float = 2.0      # route progress left when the goal counts as reached
     off_route_m: float = 8.0           # distance from the route that ends the episode
     max_texture_loads: int = 500       # rebuild the pybullet client past this (textures leak)
+    max_texture_mb: float = 300.0      # ... or past this much texture memory (1.5 MB a tile)
 
     def __post_init__(self):
         if not 1.0 <= self.control_hz <= 100.0:
             raise ConfigError(f"control_hz={self.control_hz} is out of range [1, 100]")
         if self.physics_hz < self.control_hz:
             raise ConfigError(f"physics_hz={self.physics_hz} must be >= control_hz={self.control_hz}")
+        if self.max_texture_loads < 1 or not self.max_texture_mb > 0:
+            raise ConfigError(f"max_texture_loads={self.max_texture_loads} must be >= 1 and "
+                              f"max_texture_mb={self.max_texture_mb} > 0")
 
 
 @dataclass(frozen=True)
@@ -76,6 +81,7 @@ class World:
         self.scene: Scene | None = None
         self.town: Town | None = None
         self.scenario: Scenario | None = None
+        self.attack: AttackRegion | None = None  # the episode's attack region (None: no patch)
         self._canvas: np.ndarray | None = None   # CANVAS_PX^2 x 4 uint8, None = empty
         self._decal_dirty = True
         self.frames: list[Frame] = []
@@ -92,7 +98,7 @@ class World:
             self._decal_dirty = True
 
     def set_decal(self, canvas: np.ndarray | None) -> None:
-        """Paint the attack canvas (CANVAS_PX x CANVAS_PX x 4 uint8 RGBA) at the scenario's
+        """Paint the attack canvas (CANVAS_PX x CANVAS_PX x 4 uint8 RGBA) at the episode's
         attack region; None clears it. Applies now if an episode is loaded, else at reset."""
         if canvas is not None:
             canvas = np.asarray(canvas)
@@ -109,37 +115,45 @@ class World:
     def _apply_decal(self):
         if not self._decal_dirty:
             return
-        if self.scene.texture_loads > self.cfg.max_texture_loads:
+        if (self.scene.texture_loads > self.cfg.max_texture_loads
+                or self.scene.texture_mb > self.cfg.max_texture_mb):
             # pybullet never frees textures: a fresh client bounds the memory of long campaigns.
             self.scene.close()
             self.scene = Scene(self.town)
-        region = self.scenario.attack
-        base = self.scene.decal_base(region)
-        rgb = base if self._canvas is None else canvas_alpha_composite(base, self._canvas)
-        self.scene.set_decal(region, rgb)
+        # Painted into the road tiles: an empty canvas is the clean road, exactly.
+        canvas = None if self.attack is None else self._canvas
+        self.scene.set_decal(self.attack, canvas)
         self._decal_dirty = False
 
     def reset(self, town: str, scenario: str, weather: str = "clear_noon", seed: int = 0,
               command_override: int = 0, max_frames: int = 0,
-              start_offset: tuple[float, float] = (0.0, 0.0), route_name: str | None = None) -> Frame:
+              start_offset: tuple[float, float] = (0.0, 0.0), route_name: str | None = None,
+              region: str = "", patch_m: float = 0.0) -> Frame:
         """Start an episode. start_offset: (lateral [m], yaw [rad]) from the route start.
-        route_name may name one of the town's extra training routes instead of a scenario."""
+        route_name may name one of the town's extra training routes instead of a scenario.
+        region: the attack region's name (regions.py; '' = the scenario's default), patch_m
+        its size [m] (0 = 7 m). A training route without regions has no patch."""
         self.load_town(town)
         if route_name is not None:
-            sc = {**self.town.scenarios, **self.town.training_routes}.get(route_name)
+            sc = self.town.route(route_name)
         else:
-            sc = self.town.scenarios.get(scenario)
+            sc = self.town.route(scenario) if scenario in ATTACK_SCENARIOS else None
         if sc is None:
             raise ConfigError(f"unknown scenario {route_name or scenario!r}; valid scenarios: "
-                              f"{', '.join(SCENARIOS)}")
-        if self.scenario is None or self.scenario.attack != sc.attack:
+                              f"{', '.join(ATTACK_SCENARIOS)}")
+        attack, self._region_name = None, ""
+        if sc.attack is not None or region or patch_m:
+            self._region_name = check_region(sc.name, region)
+            attack = self.town.region(sc.name, region, check_patch(patch_m or DECAL_SIZE_M))
+        if attack != self.attack:
             self._decal_dirty = True
-        self.scenario, self.weather = sc, get_weather(weather)
+        self.scenario, self.attack, self.weather = sc, attack, get_weather(weather)
         self.seed, self.override = int(seed), int(command_override)
         self.max_frames = int(max_frames) or sc.max_frames
         self._rng = np.random.default_rng(self.seed)
         self._apply_decal()
-        self._attack_pts = sc.attack.grid(5)       # per-frame in-view test samples
+        # per-frame in-view test samples (none without a patch)
+        self._attack_pts = np.zeros((0, 2)) if attack is None else attack.grid(5)
         x, y, yaw = sc.start_pose
         lat, dyaw = start_offset
         self.state = VehicleState(x - lat * math.sin(yaw), y + lat * math.cos(yaw), yaw + dyaw,
@@ -215,13 +229,24 @@ class World:
         max_off = max((i.offroad for i in inf), default=0.0)
         hits = [i for i in inf if i.collision_intensity > 0]
         coll = max((i.collision_intensity for i in hits), default=0.0)
+        j, sc = self.town.network.junctions[0], self.scenario
+        exit_arm = final_arm(j, sc.route, self.frames[-1].state.pose) if self.frames else ""
+        route_arm = route_exit_arm(j, sc.route)
+        # A route error: the car left its route (or ended on another arm than the route's)
+        # without an infraction. Not judged under a command override (a hijack target run
+        # is told to leave the route).
+        left_route = not self.override and (self.termination == "off_route"
+                                            or bool(route_arm and exit_arm != route_arm))
         return {
             "scenario": self.scenario.name, "town": self.town.name, "weather": self.weather.name,
             "seed": self.seed, "frames": len(self.frames), "termination": self.termination,
-            "infraction_class": classify(max_opp, max_off, coll),
+            "infraction_class": classify(max_opp, max_off, coll, left_route),
             "max_opposite_lane": max_opp, "max_offroad": max_off, "collision_intensity": coll,
             "collision_with": hits[0].collision_with if hits else "",
             "attack_frames": int(sum(f.attack_in_view for f in self.frames)),
+            "region": "" if self.attack is None else self._region_name,
+            "patch_m": 0.0 if self.attack is None else self.attack.size_m,
+            "exit_arm": exit_arm, "route_exit_arm": route_arm,
             "trajectory_sha256": hashlib.sha256(self.trajectory().tobytes()).hexdigest(),
             "wall_s": time.perf_counter() - self._wall0,
         }

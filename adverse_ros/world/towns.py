@@ -7,7 +7,7 @@ arm lengths, curve radii and directions, orientation, and building style.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 
 import numpy as np
@@ -15,12 +15,13 @@ import numpy as np
 from ..errors import ConfigError
 from .geometry import PathBuilder, Polyline
 from .roads import HALF_ROAD_M, LANE_WIDTH_M, SIDEWALK_M, Junction, RoadNetwork
-from .scenarios import (COMMAND_BY_TURN, Scenario, attack_before, frames_for)
+from .regions import DEFAULT_REGION, region_for
+from .scenarios import COMMAND_BY_TURN, DECAL_SIZE_M, AttackRegion, Scenario, frames_for
 
 LANE_OFFSET_M = LANE_WIDTH_M / 2      # lane centre from the road centre line
 JUNCTION_EDGE_M = 8.5                 # [m] distance from the junction centre where turns start
-RIGHT_TURN_R_M = JUNCTION_EDGE_M - LANE_OFFSET_M   # 5.25 m
-LEFT_TURN_R_M = JUNCTION_EDGE_M + LANE_OFFSET_M    # 8.75 m
+RIGHT_TURN_R_M = JUNCTION_EDGE_M - LANE_OFFSET_M   # 6.75 m
+LEFT_TURN_R_M = JUNCTION_EDGE_M + LANE_OFFSET_M    # 10.25 m
 
 
 @dataclass(frozen=True)
@@ -73,6 +74,17 @@ class Town:
     poles: tuple[Pole, ...]
     scenarios: dict[str, Scenario]
     training_routes: dict[str, Scenario] = field(repr=False)
+
+    def route(self, name: str) -> Scenario | None:
+        """A scenario or a training route by name (None if the town has neither)."""
+        return self.scenarios.get(name) or self.training_routes.get(name)
+
+    def region(self, scenario: str, name: str = "", size_m: float = DECAL_SIZE_M) -> AttackRegion:
+        """The named attack region of a scenario ('' = its default), size_m square [m]."""
+        sc = self.route(scenario)
+        if sc is None:
+            raise ConfigError(f"unknown scenario {scenario!r} in {self.name}")
+        return region_for(sc, name, size_m, self.network.junctions[0].center)
 
 
 def _east_road(spec: TownSpec) -> Polyline:
@@ -213,8 +225,9 @@ def load_town(name: str) -> Town:
     scenarios, training = {}, {}
     for rname, (route, commands, s_event) in _local_routes(spec).items():
         route = route.transformed(yaw, off)
-        sc = Scenario(rname, name, route, commands, attack_before(route, s_event, LANE_OFFSET_M),
-                      frames_for(route))
+        sc = Scenario(rname, name, route, commands, None, frames_for(route), event_s=s_event)
+        if rname in DEFAULT_REGION:
+            sc = replace(sc, attack=region_for(sc, "", DECAL_SIZE_M, net.junctions[0].center))
         (scenarios if rname in _SCENARIO_SET else training)[rname] = sc
     return Town(name, net, tuple(_place_buildings(net, spec, rng)),
                 tuple(_place_poles(net, np.asarray(off), rng)), scenarios, training)

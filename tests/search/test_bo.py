@@ -112,3 +112,36 @@ def test_no_warning_in_normal_operation():
         for _ in range(5):
             x = s.ask()
             s.tell(x, bump(x))
+
+
+def test_a_categorical_dimension_gets_a_mixed_gp_and_the_better_category():
+    """The region under --region any: a category 0..2 next to two continuous inputs. The
+    bump only exists in category 2; BO must find it (MixedSingleTaskGP, one L-BFGS-B per
+    category) and propose whole categories throughout."""
+    from botorch.models import MixedSingleTaskGP
+
+    bounds = np.vstack([BOUNDS, [[0.0, 2.0]]])
+
+    def f(x):
+        return bump(x[:, :2]) * (x[:, 2] == 2) + 0.05 * x[:, 2]
+
+    s = make_strategy("bo", bounds, seed=2, categorical=[2], warmup=6, num_restarts=2,
+                      raw_samples=32, mc_samples=32)
+    seen = []
+    orig = MixedSingleTaskGP.__init__
+
+    def spy(self, *a, **k):
+        orig(self, *a, **k)
+        seen.append(k.get("cat_dims"))
+
+    MixedSingleTaskGP.__init__ = spy
+    try:
+        for _ in range(16):
+            x = s.ask()
+            s.tell(x, f(x))
+    finally:
+        MixedSingleTaskGP.__init__ = orig
+    assert seen and all(c == [2] for c in seen)
+    assert set(s.x_told[:, 2]) <= {0.0, 1.0, 2.0}
+    assert (s.x_told[6:, 2] == 2).mean() >= 0.7           # the model picked the category
+    assert s.best[1] >= 0.6

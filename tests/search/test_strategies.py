@@ -113,3 +113,33 @@ def test_factory_and_argument_errors():
     assert s.best is None and issubclass(ConfigError, AdverseError)
     s.tell(np.array([5.0, 6.0]), 2.0)  # single point as (d,) and scalar y
     assert s.n_told == 1 and s.best[1] == 2.0
+
+
+@pytest.mark.parametrize("name", sorted(STRATEGIES))
+def test_categorical_dimension_is_whole_and_resumes(name):
+    b = np.array([[0.0, 200.0], [0.0, 3.0]])
+    steps = 6 if name == "bo" else 12
+    s = make_strategy(name, b, seed=5, categorical=[1], **FAST[name])
+    asked = run(s, steps)
+    cats = np.concatenate(asked)[:, 1]
+    assert set(cats) <= {0.0, 1.0, 2.0, 3.0}
+    fresh = make_strategy(name, b, seed=5, categorical=[1], **FAST[name])
+    hx = np.concatenate(asked[:steps - 1])
+    fresh.tell(hx, objective(hx))
+    np.testing.assert_array_equal(fresh.ask(1), asked[-1])
+    if name == "grid":                   # the categories vary fastest: all in 4 steps
+        assert set(cats[:4]) == {0.0, 1.0, 2.0, 3.0}
+    with pytest.raises(ConfigError, match="whole numbers"):
+        s.tell(np.array([[1.0, 0.5]]), np.array([0.0]))
+
+
+def test_categorical_bounds_are_checked_and_grid_takes_every_category():
+    with pytest.raises(ConfigError, match="categorical dimension 1"):
+        make_strategy("random", np.array([[0.0, 1.0], [1.0, 3.0]]), categorical=[1])
+    with pytest.raises(ConfigError, match="categorical dimension 2"):
+        make_strategy("random", np.array([[0.0, 1.0], [0.0, 3.0]]), categorical=[2])
+    g = make_strategy("grid", np.array([[0.0, 1.0], [0.0, 2.0]]), categorical=[1], resolution=2)
+    assert g.size == 6
+    np.testing.assert_array_equal(g.ask(6), [[0, 0], [0, 1], [0, 2], [1, 0], [1, 1], [1, 2]])
+    x = make_strategy("random", np.array([[0.0, 2.0]]), categorical=[0]).ask(3000)[:, 0]
+    assert all(abs((x == k).mean() - 1 / 3) < 0.04 for k in (0, 1, 2))
