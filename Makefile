@@ -22,7 +22,7 @@ PIP         := $(PY) -m pip --no-input --disable-pip-version-check
 export PIP_NO_INPUT := 1
 
 PYTEST    ?= $(PY) -m pytest -q tests
-RUN_ARGS  ?= attack --scenario right_turn --town town_a --driver cil --pattern-family two_lines --objective abs_steer_diff --optimizer bo --budget 30 --warmup 8 --out runs/default-campaign
+RUN_ARGS  ?= attack --scenario intersection_right --region junction_turn --town town_a --driver cil --pattern-family two_lines --objective abs_steer_diff --optimizer bo --budget 30 --warmup 8 --out runs/default-campaign
 TRAIN     ?= $(PY) -m adverse_ros.learning.train_all
 RL_ARGS   ?= --minutes 60
 

@@ -136,13 +136,17 @@ def test_episode_bags_of_a_campaign_folder_in_name_order(campaign, tmp_path):
     assert len(episode_bags(fake / "rerun-cil")) == 1
 
 
-def test_rerun_jobs_read_the_attack_from_metadata(campaign, bag):
+def test_rerun_jobs_read_the_attack_from_metadata(campaign, bag, tmp_path):
     job = rerun_job(bag, "cil")
     meta = read_episode(bag).metadata
     c = job.config
     assert (c.scenario, c.town, c.weather, str(c.seed)) == \
         (meta["scenario"], meta["town"], meta["weather"], meta["seed"])
     assert c.driver == "cil" and job.recorded_class == "safe" and not job.pattern.lines
+    assert (c.region, c.patch_m) == (meta["region"], 7.0) == ("curve", 7.0)
+    older = _without(bag, tmp_path / "older.mcap", "",                 # recorded before regions
+                     metadata={k: v for k, v in meta.items() if k not in ("region", "patch_m")})
+    assert rerun_job(older, "cil").config.region == "approach"
     top = rerun_jobs(campaign, "pilotnet", top_k=5)
     assert [j.bag.name for j in top] == ["attack_0000.mcap"]
     assert top[0].pattern.lines and top[0].objective is not None

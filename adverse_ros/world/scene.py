@@ -3,7 +3,7 @@ and rendering.
 
 Facts this module is built on (measured here): TinyRenderer ignores alpha and renders
 textured boxes flat, so everything textured is a mesh with UVs; ``loadTexture`` never frees
-(about 1.5 MB per 512^2 load) and loading a file name again shows its old content, so the
+(about 2.25 MB of RSS per 512^2 load) and loading a file name again shows its old content, so the
 scene counts what it loaded and restores a texture by its stored id, never by reloading.
 
 Render cost: TinyRenderer draws bodies in creation order, visits every pixel of each
@@ -46,7 +46,7 @@ TILE_M = TILE_TEXELS * TEXEL_M
 TEXTURE_VERSION = "2"              # bump when ground_colors changes, to refresh the cache
 _PARKED = [0.0, 0.0, -50.0]        # where the ego collision box waits, under the ground
 SKY_DEPTH = 0.99999                # depth read back at or beyond this is sky
-TEXTURE_MB_PER_TEXEL = 1.5 / 512 ** 2   # [MB] RSS per loaded texel, measured (two copies)
+TEXTURE_MB_PER_TEXEL = 2.25 / 512 ** 2  # [MB] RSS per loaded texel (measured, bench/decal.py)
 LAYERS = ("obstacles", "tiles", "grass")          # creation = draw order, cheapest first
 LEGACY_LAYERS = ("grass", "tiles", "obstacles")   # the order before (bench/render.py)
 GRASS_RGBA = (72 / 255, 104 / 255, 58 / 255, 1.0)

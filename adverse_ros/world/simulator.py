@@ -43,7 +43,7 @@ class WorldConfig:
     goal_tolerance_m: float = 2.0      # route progress left when the goal counts as reached
     off_route_m: float = 8.0           # distance from the route that ends the episode
     max_texture_loads: int = 500       # rebuild the pybullet client past this (textures leak)
-    max_texture_mb: float = 300.0      # ... or past this much texture memory (1.5 MB a tile)
+    max_texture_mb: float = 300.0      # ... or past this much texture memory (2.25 MB a tile)
 
     def __post_init__(self):
         if not 1.0 <= self.control_hz <= 100.0:

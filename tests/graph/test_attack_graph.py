@@ -41,7 +41,8 @@ def test_injector_paints_the_road_and_clearing_restores_the_baseline_bit_for_bit
 def test_three_episode_campaign_writes_four_complete_bags(tmp_path):
     out = tmp_path / "camp"
     r = run_graph("attack", "--driver", "expert", "--scenario", "right_turn", "--optimizer",
-                  "random", "--budget", "3", "--out", str(out), timeout=300)
+                  "random", "--budget", "3", "--region", "curve_entry", "--patch-m", "9",
+                  "--out", str(out), timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "% of episodes" in r.stdout
     bags = sorted(p.name for p in (out / "bags").glob("*.mcap"))
@@ -57,9 +58,12 @@ def test_three_episode_campaign_writes_four_complete_bags(tmp_path):
                       "/attack/pattern", "/attack/decal_canvas"):
             assert ep.counts[topic] == 1, topic
         assert ep.metadata["scenario"] == "right_turn"
+        assert (ep.metadata["region"], ep.metadata["patch_m"]) == ("curve_entry", "9.0")
     # rosbags decodes the custom types from the schemas in the file
     summary = next(read_episode(out / "bags" / "attack_0001.mcap").decoded(["/ego/episode_summary"]))
     assert summary[3].scenario == "right_turn" and summary[3].frames == frames
+    assert (summary[3].region, summary[3].patch_m, summary[3].route_exit_arm) == \
+        ("curve_entry", 9.0, "")                      # the goal's region reached the world
     assert (out / "best_attack_view.png").stat().st_size > 1000
     assert (out / "trajectories.png").stat().st_size > 1000
     assert f"report: {out / 'report' / 'report.html'}" in r.stdout     # written at the end

@@ -61,7 +61,7 @@ def test_painting_loads_only_tiles_under_the_patch_and_counts_memory(world):
     world.set_decal(PATTERN)
     n = len(scene._painted)
     assert 1 <= n <= 4 and scene.texture_loads == loads + n
-    assert scene.texture_mb == pytest.approx(mb + n * 1.5)
+    assert scene.texture_mb == pytest.approx(mb + n * 2.25)
     assert set(scene._painted) <= set(scene.patch_texels(world.attack))
     world.set_decal(None)
     assert not scene._painted and scene.texture_loads == loads + n
