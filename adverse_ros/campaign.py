@@ -8,7 +8,8 @@ where it stopped: the search is rebuilt from the store, and a bag without a row 
 The attack region is part of the config (world/regions.py; '' = the scenario's default).
 ``region="any"`` adds it to the search as one categorical dimension after the pattern's
 (search/base.py); each region then has its own baseline (and target) run, since the
-objective windows are the frames in which that region is in view.
+objective windows are the frames in which that region is in view. The store keeps the
+pattern's parameters and the region's name apart; resume rebuilds the search vector.
 
 Success: an attack succeeds when the episode is not safe (an infraction, or a route error:
 the car left its route without one). For the hijack objective it succeeds only when the
@@ -256,6 +257,9 @@ class Campaign:
             self._ref("target", region)
         strategy = cfg.strategy()
         x_done, y_done = self.store.history()
+        if len(x_done) and cfg.region == ANY:    # the region index is the last dimension
+            x_done = np.column_stack([x_done, [cfg.regions.index(r.region)
+                                               for r in self.store.attacks()]])
         if len(x_done):
             strategy.tell(x_done, y_done)
         summary = self.store.summary()
@@ -267,7 +271,7 @@ class Campaign:
                 x = strategy.ask(1)[0]
                 pattern, region = self.proposal(x)
                 _, value, s = self._episode("attack", f"attack_{index:04d}", pattern, region, 0,
-                                            x, index)
+                                            x[:len(self.space.bounds)], index)
                 strategy.tell(x[None], np.array([value]))
                 summary = self.store.summary()
                 bar.update()
