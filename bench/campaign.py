@@ -18,26 +18,27 @@ import rclpy  # noqa: E402
 
 from adverse_ros.campaign import AttackConfig, Campaign, episodes_to_first_success  # noqa: E402
 from rosio.episode_runner import RosEpisodeRunner  # noqa: E402
+from bench.episode import cpu_delta, cpu_s  # noqa: E402
 from cli.common import start_graph  # noqa: E402
 from cli.launcher import Graph  # noqa: E402
 
 
 class TimedRunner:
-    """Wraps the ROS runner and keeps each episode's phase timings."""
+    """Wraps the ROS runner and keeps each episode's phase timings and CPU time by process."""
 
-    def __init__(self, inner):
-        self.inner, self.rows = inner, []
+    def __init__(self, inner, graph):
+        self.inner, self.graph, self.rows = inner, graph, []
 
     def run(self, *args, **kw):
-        t = time.perf_counter()
+        t, cpu0 = time.perf_counter(), cpu_s(self.graph)
         s = self.inner.run(*args, **kw)
         self.rows.append({**self.inner.timing, "runner": time.perf_counter() - t,
-                          "frames": s["frames"]})
+                          "frames": s["frames"], "cpu": cpu_delta(cpu0, cpu_s(self.graph))})
         return s
 
 
 def campaign(node, graph, cfg, out, stop_on_success=False):
-    runner = TimedRunner(RosEpisodeRunner(node, cfg, graph.check))
+    runner = TimedRunner(RosEpisodeRunner(node, cfg, graph.check), graph)
     t = time.perf_counter()
     c = Campaign(cfg, out, runner)
     c.run(progress=False, stop_on_success=stop_on_success)
@@ -83,6 +84,10 @@ def main() -> int:
             print(f"  per-episode overhead                  {per_ep - mean('world'):6.3f} s")
             print(f"  total                                 {per_ep:6.3f} s/episode "
                   f"({1 / per_ep:.2f} episodes/s)")
+            cpu = {k: sum(r["cpu"][k] for r in rows) / sum(r["frames"] for r in rows)
+                   for k in rows[0]["cpu"]}
+            print(f"  CPU per frame of the runs (ms)        {1000 * sum(cpu.values()):6.2f}  ("
+                  + ", ".join(f"{k} {1000 * v:.2f}" for k, v in cpu.items()) + ")")
             if a.split_only:
                 return 0
             print(f"\nepisodes to the first successful attack ({a.scenario}, {a.family}, "
