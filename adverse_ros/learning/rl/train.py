@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import signal
 import sys
 import time
@@ -109,7 +110,10 @@ def _run(a: argparse.Namespace, run_dir: Path, out: Path) -> dict:
             "ppo_episodes": len(episodes), "bc_frames": bc["frames"], "bc_best_epoch": bc.get("best_epoch"),
             "bc_val_loss": min(bc["val_loss"]), "bc_frames_per_command": bc["frames_per_command"],
             "minutes": budget.elapsed() / 60.0, "ppo_config": cfg.__dict__}
-    export_actor(model, out, meta)
+    export_actor(model, run_dir / "ppo_actor.pt", meta)
+    # Which policy ships: in the measured run PPO's last policy drove worse than the cloned
+    # one it started from (README), so the default ships the cloned policy.
+    shutil.copyfile(run_dir / ("ppo_actor.pt" if a.ship == "ppo" else "bc_actor.pt"), out)
     docs = Path(a.docs)
     plot_losses({"train_loss": bc["train_loss"], "val_loss": bc["val_loss"]},
                 docs / "rl_bc_loss.png", f"RL driver, behaviour cloning: {bc['frames']} frames")
@@ -131,6 +135,8 @@ def main(argv=None) -> int:
     ap.add_argument("--variants", type=int, default=2, help="demonstration episodes per route and weather")
     ap.add_argument("--run", default="runs/rl", help="checkpoints, episode log, budget")
     ap.add_argument("--out", default="weights/rl.pt")
+    ap.add_argument("--ship", choices=("bc", "ppo"), default="bc",
+                    help="policy copied to --out: the cloned one, or PPO's last")
     ap.add_argument("--docs", default="docs/training", help="where the curves go")
     ap.add_argument("--minutes", type=float, default=60.0, help="wall-clock budget of all runs")
     ap.add_argument("--bc-minutes", type=float, default=20.0)
@@ -155,5 +161,5 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return 130
     print(f"rl: {meta['ppo_timesteps']} PPO steps, {meta['ppo_episodes']} episodes, "
-          f"{meta['minutes']:.1f} min -> {a.out}")
+          f"{meta['minutes']:.1f} min; {a.ship} policy -> {a.out}")
     return 0
