@@ -12,10 +12,10 @@ import signal
 import sys
 
 from adverse_ros.errors import AdverseError
-from cli import attack, drive, explain, listing, paint, redrive, replay, report, rerun
+from cli import attack, drive, explain, listing, paint, redrive, replay, report, rerun, study
 from cli.common import Parser, UsageError
 
-SUBCOMMANDS = (listing, drive, paint, attack, replay, redrive, rerun, report, explain)
+SUBCOMMANDS = (listing, drive, paint, attack, replay, redrive, rerun, report, explain, study)
 USAGE = """adverse_ros launcher: runs the node graph (world, driver, pattern injector, attacker).
 
   python run_graph.py list

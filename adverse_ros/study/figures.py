@@ -1,0 +1,144 @@
+"""Study-level figures: Fig. 4 (classes per scenario, no attack / single / double, per driver
+and town), Fig. 6 (unique successes over iterations across seeds), Table IV (hijack
+success against the paper's) and Fig. 9 (rotations of successful double lines).
+
+Each function takes rows of tables.py and returns a matplotlib Figure, or None when there
+is nothing to draw; the caller saves and closes it.
+"""
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
+
+from ..reports.search_figures import CLASS_COLORS  # noqa: E402
+from ..reports.stats import CLASS_LABELS  # noqa: E402
+from .plan import FIG4_SCENARIOS  # noqa: E402
+from .tables import ROTATION_BAND  # noqa: E402
+
+UNSAFE = ("collision", "offroad", "opposite_lane", "route_error")
+PATTERN_SHORT = {"none": "NA", "single_line": "SL", "double_line": "DL"}
+
+
+def fig4_figure(rows: list[dict]):
+    """One panel per driver x town: per scenario, NA / SL / DL bars stacked by class [%],
+    with the 95 % interval of 'not safe' as an error bar."""
+    if not rows:
+        return None
+    drivers = list(dict.fromkeys(r["driver"] for r in rows))
+    towns = list(dict.fromkeys(r["town"] for r in rows))
+    fig, axes = plt.subplots(len(drivers), len(towns), figsize=(4.6 * len(towns), 3.4 * len(drivers)),
+                             squeeze=False, sharey=True)
+    patterns = list(PATTERN_SHORT)
+    for (i, driver), (j, town) in ((a, b) for a in enumerate(drivers) for b in enumerate(towns)):
+        ax = axes[i, j]
+        ticks, labels = [], []
+        for s, scenario in enumerate(FIG4_SCENARIOS):
+            for p, pattern in enumerate(patterns):
+                match = [r for r in rows if (r["driver"], r["town"], r["scenario"], r["pattern"])
+                         == (driver, town, scenario, pattern)]
+                x = 4 * s + p
+                ticks.append(x)
+                labels.append(PATTERN_SHORT[pattern])
+                if not match or not match[0]["n"]:
+                    continue
+                r, bottom = match[0], 0.0
+                for c in UNSAFE:
+                    ax.bar(x, r[f"{c}_pct"], bottom=bottom, color=CLASS_COLORS[c], width=0.8)
+                    bottom += r[f"{c}_pct"]
+                ax.errorbar(x, 100 - r["safe_pct"], yerr=[[100 - r["safe_pct"] - (100 - r["safe_hi"])],
+                            [(100 - r["safe_lo"]) - (100 - r["safe_pct"])]], color="k",
+                            capsize=2, lw=0.8)
+                ax.text(x, -9, f"n{r['n']}", ha="center", fontsize=6, color="0.4")
+            ax.text(4 * s + 1, 104, scenario.replace("_", " "), ha="center", fontsize=8)
+        ax.set_xticks(ticks, labels, fontsize=7)
+        ax.set_ylim(-12, 112)
+        ax.set_title(f"{driver}, {town}", fontsize=9, pad=14)
+        ax.grid(axis="y", alpha=0.3)
+        if j == 0:
+            ax.set_ylabel("% of episodes not safe")
+    handles = [Patch(color=CLASS_COLORS[c], label=CLASS_LABELS[c]) for c in UNSAFE]
+    fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=8)
+    fig.suptitle("Fig. 4: infractions by pattern (NA no attack, SL single line, DL double "
+                 "line; bar: 95 % interval of not safe)", fontsize=9)
+    fig.tight_layout(rect=(0, 0.06, 1, 0.96))
+    return fig
+
+
+def fig6_figure(curves: list[dict], warmup: int | None = None):
+    """Unique successful attacks over iterations: per optimizer the mean over seeds (line)
+    and the range (band); BO's warm-up end dashed."""
+    if not curves:
+        return None
+    fig, ax = plt.subplots(figsize=(7.5, 3.6))
+    for k, opt in enumerate(dict.fromkeys(r["optimizer"] for r in curves)):
+        seeds = sorted({r["seed"] for r in curves if r["optimizer"] == opt})
+        runs = [np.array([r["unique_successes"] for r in curves
+                          if r["optimizer"] == opt and r["seed"] == s]) for s in seeds]
+        n = min(len(r) for r in runs)
+        stack = np.stack([r[:n] for r in runs])
+        x = np.arange(1, n + 1)
+        ax.plot(x, stack.mean(0), color=f"C{k}", lw=2,
+                label=f"{opt} ({len(seeds)} run{'s' if len(seeds) > 1 else ''})")
+        if len(seeds) > 1:
+            ax.fill_between(x, stack.min(0), stack.max(0), color=f"C{k}", alpha=0.2, lw=0)
+    if warmup:
+        ax.axvline(warmup + 0.5, color="0.3", ls="--", lw=1)
+        ax.text(warmup + 1, ax.get_ylim()[1] * 0.92, "BO warm-up ends", fontsize=7)
+    ax.set_xlabel("attack episode")
+    ax.set_ylabel("unique successful attacks")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left")
+    ax.set_title("Fig. 6: unique successful attacks over iterations (mean over seeds, band: "
+                 "min-max)", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def table4_figure(rows: list[dict]):
+    """Hijack success per configuration [%] with 95 % intervals, the paper's as markers."""
+    if not rows:
+        return None
+    fig, ax = plt.subplots(figsize=(7.5, 3.2))
+    x = np.arange(len(rows))
+    pct = np.array([r["success_pct"] for r in rows])
+    err = [pct - [r["success_lo"] for r in rows], [r["success_hi"] for r in rows] - pct]
+    ax.bar(x, pct, color=CLASS_COLORS["route_error"], label="ours (95 % interval)")
+    ax.errorbar(x, pct, yerr=err, fmt="none", color="k", capsize=3, lw=0.8)
+    ax.scatter(x, [r["paper_pct"] for r in rows], marker="D", color="k", zorder=3,
+               label="paper (Table IV)")
+    ax.set_xticks(x, [r["hijack"].replace("_to_", " -> ") for r in rows], fontsize=8)
+    ax.set_ylabel("% hijacked")
+    ax.set_ylim(0, 100)
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("Table IV: hijack success (target exit, no infraction)", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def fig9_figure(rows: list[dict]):
+    """Rotation histograms, one panel per source and driver: all tried (grey), successful
+    (red); the paper's 90-115 deg band shaded."""
+    keys = list(dict.fromkeys((r["source"], r["driver"]) for r in rows))
+    if not keys:
+        return None
+    fig, axes = plt.subplots(1, len(keys), figsize=(3.8 * len(keys), 3.0), squeeze=False)
+    bins = np.linspace(0, 180, 19)
+    for ax, key in zip(axes[0], keys):
+        rs = [r for r in rows if (r["source"], r["driver"]) == key]
+        ok = [r["rotation"] for r in rs if r["success"]]
+        ax.axvspan(*ROTATION_BAND, color="gold", alpha=0.3, lw=0, label="paper 90-115 deg")
+        ax.hist([r["rotation"] for r in rs], bins=bins, color="0.8", label="all tried")
+        ax.hist(ok, bins=bins, color=CLASS_COLORS["collision"], label="successful")
+        ax.set_xlabel("rotation [deg] (90 = along the lane)")
+        ax.set_ylabel("episodes")
+        ax.set_title(f"{key[0]} {key[1]}: {len(ok)} of {len(rs)} successful", fontsize=8)
+        ax.yaxis.get_major_locator().set_params(integer=True)
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle("Fig. 9: rotation of double_line attacks", fontsize=9)
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,199 @@
+"""A study folder: its manifest, the state of each campaign in it, and the worker loop.
+
+    <out>/manifest.json          the plan (every spec), scale, drivers, weights and commit
+    <out>/campaigns/<name>/      one ordinary campaign folder (or transfer folder) per spec
+    <out>/claims/<name>.lock     flock held by the worker running that spec
+    <out>/results/               tables, figures and the results page (results.py)
+
+Resume: the same arguments give the same plan (plan.py), which must equal the manifest's
+(another scale or driver set is a ConfigError naming the difference), and the weights a
+driver loads must be the ones the study began with. Each spec is then an ordinary resumable
+campaign: a worker claims a spec (a non-blocking flock, released when the worker dies),
+and ``Campaign.run`` / ``Transfer.run`` continue it where it stopped. A spec is complete
+when its store holds its budget of attacks (a transfer: one re-run per job). Nothing here
+imports ROS: the caller passes ``runner_for(cfg)``, an EpisodeRunner set to that config.
+"""
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import hashlib
+import json
+import os
+import subprocess
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Callable
+
+from ..campaign import Campaign
+from ..errors import ConfigError
+from ..store import CampaignStore
+from .plan import Spec
+from .transfer import STORE, Transfer
+
+MANIFEST = "manifest.json"
+VERSION = 1
+REPO = Path(__file__).resolve().parents[2]
+WEIGHTS = REPO / "weights"
+
+
+def weights_digest(driver: str) -> str | None:
+    """sha256 of weights/<driver>.pt (the file a built-in network loads), None without one."""
+    path = WEIGHTS / f"{driver}.pt"
+    if not path.is_file():
+        return None
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def git_commit() -> str:
+    """HEAD of the checkout the study runs from ('' outside git)."""
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True,
+                             text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    return out.stdout.strip() if out.returncode == 0 else ""
+
+
+class Study:
+    """The study in ``out`` for ``specs`` (plan.paper_plan). ``open`` writes the manifest on
+    first use and checks it on every later one."""
+
+    def __init__(self, out: str | Path, specs: list[Spec], meta: dict):
+        self.out = Path(out)
+        self.specs, self.meta = list(specs), dict(meta)
+        self.by_name = {s.name: s for s in self.specs}
+        self._final: dict[str, tuple[int, int]] = {}     # complete specs: (done, planned)
+
+    @classmethod
+    def open(cls, out: str | Path, specs: list[Spec], meta: dict) -> "Study":
+        """meta: what the plan was built from (study, scale, drivers, sections)."""
+        study = cls(out, specs, meta)
+        weights = {d: weights_digest(d) for d in dict.fromkeys(s.driver for s in specs)}
+        path = study.out / MANIFEST
+        if not path.is_file():
+            study.out.mkdir(parents=True, exist_ok=True)
+            doc = {"version": VERSION, **meta, "weights": weights, "commit": git_commit(),
+                   "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                   "specs": [s.to_dict() for s in specs]}
+            tmp = path.with_suffix(".partial")
+            tmp.write_text(json.dumps(doc, indent=1))
+            os.replace(tmp, path)
+        study.check(weights)
+        return study
+
+    def manifest(self) -> dict:
+        try:
+            return json.loads((self.out / MANIFEST).read_text())
+        except (OSError, ValueError) as exc:
+            raise ConfigError(f"{self.out / MANIFEST} is unreadable ({exc}); "
+                              f"use a new --out") from None
+
+    def check(self, weights: dict | None = None) -> None:
+        """ConfigError unless the manifest was planned from the same arguments, with the same
+        campaigns, and (when given) the drivers' weights are still the ones it began with."""
+        doc = self.manifest()
+        for key, value in self.meta.items():
+            if json.loads(json.dumps(value)) != doc.get(key):
+                raise ConfigError(f"study in {self.out} was planned with {key}="
+                                  f"{json.dumps(doc.get(key))}, not {json.dumps(value)}; rerun "
+                                  f"with the same arguments or use a new --out")
+        planned = [s.to_dict() for s in self.specs]
+        if json.loads(json.dumps(planned)) != doc.get("specs"):
+            raise ConfigError(f"study in {self.out} holds another plan (the code's plan changed "
+                              f"since it began); finish it with that code or use a new --out")
+        for driver, digest in (weights or {}).items():
+            if doc.get("weights", {}).get(driver) != digest:
+                raise ConfigError(f"weights/{driver}.pt changed since the study in {self.out} "
+                                  f"began (commit {doc.get('commit', '?')[:12]}); finish it with "
+                                  f"those weights or use a new --out")
+
+    # -- state of the specs
+    def folder(self, spec: Spec) -> Path:
+        return self.out / "campaigns" / spec.name
+
+    def episodes_done(self, spec: Spec) -> tuple[int, int]:
+        """(attack episodes stored, attack episodes planned) of one spec. A transfer's plan
+        is its real job count once its sources are complete, top_k per source before."""
+        if spec.name in self._final:
+            return self._final[spec.name]
+        planned = spec.budget
+        if spec.is_transfer and self.ready(spec):
+            planned = sum(min(spec.top_k, self.episodes_done(self.by_name[n])[0])
+                          for n in spec.sources)
+        db = self.folder(spec) / STORE
+        if not db.is_file():
+            return 0, planned
+        with CampaignStore(db) as store:
+            return store.n_attacks, planned
+
+    def complete(self, spec: Spec) -> bool:
+        if spec.name not in self._final:
+            done, planned = self.episodes_done(spec)
+            if done >= planned and (self.folder(spec) / STORE).is_file():
+                self._final[spec.name] = (done, planned)
+        return spec.name in self._final
+
+    def ready(self, spec: Spec) -> bool:
+        """Whether a spec can run now: a transfer needs its sources complete."""
+        return all(self.complete(self.by_name[n]) for n in spec.sources)
+
+    def source_folders(self, spec: Spec) -> dict[str, Path]:
+        return {n: self.folder(self.by_name[n]) for n in spec.sources}
+
+    def progress(self) -> tuple[int, int]:
+        """(attack episodes done, planned) over the whole study."""
+        pairs = [self.episodes_done(s) for s in self.specs]
+        return sum(min(d, p) for d, p in pairs), sum(p for _, p in pairs)
+
+    def pending(self, driver: str | None = None) -> list[Spec]:
+        """Incomplete specs (of one driver), in plan order."""
+        return [s for s in self.specs
+                if (driver is None or s.driver == driver) and not self.complete(s)]
+
+    # -- claims and the worker loop
+    @contextlib.contextmanager
+    def claim(self, spec: Spec):
+        """Yields True while this process holds the spec's claim, False if another does."""
+        folder = self.out / "claims"
+        folder.mkdir(parents=True, exist_ok=True)
+        with open(folder / f"{spec.name}.lock", "a") as f:
+            try:
+                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                yield False
+                return
+            try:
+                yield True
+            finally:
+                fcntl.flock(f, fcntl.LOCK_UN)
+
+    def run_spec(self, spec: Spec, runner_for: Callable) -> None:
+        """Run one spec to completion (the caller holds its claim)."""
+        folder = self.folder(spec)
+        if spec.is_transfer:
+            Transfer(spec, folder, self.source_folders(spec)).run(runner_for)
+        else:
+            Campaign(spec.config, folder, runner_for(spec.config)).run(progress=False)
+        self._final.pop(spec.name, None)
+        if not self.complete(spec):
+            raise ConfigError(f"{spec.name} stopped before its budget "
+                              f"({self.episodes_done(spec)[0]} of {spec.budget})")
+
+    def work(self, driver: str, runner_for: Callable, log: Callable[[str], None] = print) -> int:
+        """Run every spec of ``driver`` this process can claim, until none is left to claim
+        (done, held by another worker, or waiting for sources). Returns how many it ran."""
+        ran = 0
+        while True:
+            for spec in self.pending(driver):
+                if not self.ready(spec):
+                    continue
+                with self.claim(spec) as got:
+                    if got and not self.complete(spec):
+                        log(f"{spec.name}: running")
+                        self.run_spec(spec, runner_for)
+                        log(f"{spec.name}: complete")
+                        ran += 1
+                        break
+            else:
+                return ran

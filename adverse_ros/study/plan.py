@@ -1,0 +1,250 @@
+"""The paper study's plan: which campaigns reproduce which table or figure, at which budget.
+
+Every entry (``Spec``) is one ordinary campaign folder (an AttackConfig run by
+``campaign.Campaign``), or a transfer folder (``transfer.py``: the top attacks of other
+campaigns re-run against another driver). ``paper_plan`` is a pure function of the scale,
+the drivers and the sections, so a study rebuilt from the same arguments has the same specs.
+
+=========  =================================================================================
+section    campaigns (town_a, clear_noon, default regions unless said)
+=========  =================================================================================
+fig4       grid sweeps of single_line and double_line on straight, right_turn, left_turn in
+           both towns, for each driver (the same grid points: CIL and RL side by side)
+table3     BO two_lines per scenario x objective (path_deviation, the steering sum towards the
+           side that makes the car leave its lane, abs_steer_diff); the second driver gets
+           the abs_steer_diff row
+fig6       grid vs random vs BO at the default campaign's placement (intersection_right,
+           junction_turn, two_lines, abs_steer_diff): seeds 1-3 for random and BO; the grid
+           ignores its seed, so it runs once
+table4     the six hijack configurations (campaign.HIJACKS), BO two_lines
+fig9       random double_line at the default placement (rotations of the successful ones)
+transfer   per problem (town, scenario, region), the top attacks of each campaign of one
+           driver re-run against the other, with that driver's baseline
+=========  =================================================================================
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, replace
+
+from ..campaign import HIJACKS, AttackConfig, hijack_config
+from ..errors import ConfigError
+
+SECTIONS = ("fig4", "table3", "fig6", "table4", "fig9", "transfer")
+FIG4_SCENARIOS = ("straight", "right_turn", "left_turn")
+FIG4_TOWNS = ("town_a", "town_b")
+TABLE3_SCENARIOS = ("left_turn", "straight", "right_turn",
+                    "intersection_left", "intersection_straight", "intersection_right")
+TABLE3_OBJECTIVES = ("path_deviation", "steer_sum", "abs_steer_diff")
+# The steering sum pushes the car off the side its turn does not go (paper, Sec. VI-C: left
+# turn to the right, right turn and straight to the left).
+STEER_SUM = {"left_turn": "steer_sum_right", "right_turn": "steer_sum_left",
+             "straight": "steer_sum_left", "intersection_left": "steer_sum_right",
+             "intersection_right": "steer_sum_left", "intersection_straight": "steer_sum_left"}
+# The default campaign's placement (make run): where attacks exist here.
+PLACEMENT = {"town": "town_a", "scenario": "intersection_right", "region": "junction_turn"}
+FIG6_SEEDS = (1, 2, 3)
+FIG6_OPTIMIZERS = ("grid", "random", "bo")
+
+
+@dataclass(frozen=True)
+class Budgets:
+    """Episodes per campaign: the scale-1 numbers times ``scale`` (grids: the resolution
+    grows so the point count scales). ``PAPER`` holds the paper's for the same items."""
+
+    scale: float = 1.0
+
+    def __post_init__(self):
+        if not (isinstance(self.scale, (int, float)) and math.isfinite(self.scale)
+                and 0.0 < self.scale <= 100.0):
+            raise ConfigError(f"scale={self.scale!r} is out of range (0, 100]")
+
+    def _n(self, base: int) -> int:
+        return max(1, round(base * self.scale))
+
+    def _res(self, base: int, dims: int) -> int:
+        return max(2, round(base * self.scale ** (1.0 / dims)))
+
+    @property
+    def single_res(self) -> int:          # grid levels per single_line parameter (2 of them)
+        return self._res(5, 2)
+
+    @property
+    def double_res(self) -> int:          # grid levels per double_line parameter (3 of them)
+        return self._res(4, 3)
+
+    @property
+    def table3(self) -> int:
+        return self._n(30)
+
+    @property
+    def table4(self) -> int:
+        return self._n(30)
+
+    @property
+    def warmup(self) -> int:              # random episodes before BO models (make run: 8)
+        return min(self.table3, self._n(8))
+
+    @property
+    def fig6(self) -> int:
+        return self._n(60)
+
+    @property
+    def fig6_warmup(self) -> int:         # the paper's ratio: 400 random of 1000
+        return max(1, round(0.4 * self.fig6))
+
+    @property
+    def fig6_grid_res(self) -> int:       # the coarsest two_lines grid with >= fig6 points
+        return max(2, math.ceil(self.fig6 ** 0.25 - 1e-9))
+
+    @property
+    def fig9(self) -> int:
+        return self._n(100)
+
+    @property
+    def top_k(self) -> int:               # attacks per source campaign re-run in transfer
+        return max(1, round(2 * min(self.scale, 5.0)))
+
+    def rows(self) -> list[dict]:
+        """Our budget next to the paper's, one row per item (for the results page)."""
+        s, d = self.single_res, self.double_res
+        return [
+            {"item": "Fig. 4 single_line grid", "ours": f"{s}x{s} = {s * s} per cell",
+             "paper": "about 375 (20 px resolution, Sec. VI-B)"},
+            {"item": "Fig. 4 double_line grid", "ours": f"{d}^3 = {d ** 3} per cell",
+             "paper": "1,440 at the same resolution (Sec. VI-B); Fig. 5 used 375"},
+            {"item": "Table III BO campaign", "ours": f"{self.table3} (warm-up {self.warmup})",
+             "paper": "600 BO runs per scenario and objective"},
+            {"item": "Fig. 6 per optimizer run", "ours": f"{self.fig6} (BO warm-up "
+             f"{self.fig6_warmup}; grid {self.fig6_grid_res}^4 walked in order; "
+             f"{len(FIG6_SEEDS)} seeds)", "paper": "1,000 (BO warm-up 400); a full two-line "
+             "grid is 12,960"},
+            {"item": "Table IV hijack campaign", "ours": f"{self.table4} (warm-up {self.warmup})",
+             "paper": "not stated"},
+            {"item": "Fig. 9 double_line", "ours": f"{self.fig9} random", "paper": "375 (grid)"},
+            {"item": "Transfer", "ours": f"top {self.top_k} attacks of each source campaign",
+             "paper": "the same sweep on both models (Fig. 4 (b)-(e)); no re-runs"},
+        ]
+
+
+@dataclass(frozen=True)
+class Spec:
+    """One folder of the study. ``config``: the campaign's AttackConfig (a transfer's: the
+    problem and the driver it runs). ``sources``: the campaigns a transfer re-runs."""
+
+    name: str
+    section: str
+    config: AttackConfig
+    sources: tuple[str, ...] = ()
+    top_k: int = 0
+    tag: str = ""                     # what the tables key on (hijack name, objective, ...)
+
+    @property
+    def driver(self) -> str:
+        return self.config.driver
+
+    @property
+    def is_transfer(self) -> bool:
+        return self.section == "transfer"
+
+    @property
+    def budget(self) -> int:
+        """Attack episodes (a transfer's: at most top_k per source)."""
+        return self.top_k * len(self.sources) if self.is_transfer else self.config.budget
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "section": self.section, "config": asdict(self.config),
+                "sources": list(self.sources), "top_k": self.top_k, "tag": self.tag}
+
+
+def problem(cfg: AttackConfig) -> tuple[str, str, str, float, str]:
+    """(town, scenario, region, patch, weather): episodes that share it share a baseline."""
+    return cfg.town, cfg.scenario, cfg.regions[0], cfg.patch_m, cfg.weather
+
+
+def _fig4(b: Budgets, drivers) -> list[Spec]:
+    out = []
+    for driver in drivers:
+        for town in FIG4_TOWNS:
+            for scenario in FIG4_SCENARIOS:
+                for fam, res, dims in (("single_line", b.single_res, 2),
+                                       ("double_line", b.double_res, 3)):
+                    cfg = AttackConfig(scenario=scenario, town=town, driver=driver,
+                                       pattern_family=fam, objective=STEER_SUM[scenario],
+                                       optimizer="grid", grid_resolution=res, budget=res ** dims)
+                    out.append(Spec(f"fig4-{driver}-{town}-{scenario}-{fam}", "fig4", cfg, tag=fam))
+    return out
+
+
+def _table3(b: Budgets, drivers) -> list[Spec]:
+    out = []
+    for k, driver in enumerate(drivers):
+        objectives = TABLE3_OBJECTIVES if k == 0 else ("abs_steer_diff",)
+        for scenario in TABLE3_SCENARIOS:
+            for obj in objectives:
+                name = STEER_SUM[scenario] if obj == "steer_sum" else obj
+                cfg = AttackConfig(scenario=scenario, driver=driver, objective=name,
+                                   budget=b.table3, warmup=b.warmup)
+                out.append(Spec(f"table3-{driver}-{scenario}-{obj}", "table3", cfg, tag=obj))
+    return out
+
+
+def _fig6(b: Budgets, driver: str) -> list[Spec]:
+    out = []
+    for opt in FIG6_OPTIMIZERS:
+        for seed in (FIG6_SEEDS[:1] if opt == "grid" else FIG6_SEEDS):
+            cfg = AttackConfig(**PLACEMENT, driver=driver, optimizer=opt, budget=b.fig6,
+                               warmup=b.fig6_warmup, grid_resolution=b.fig6_grid_res, seed=seed)
+            out.append(Spec(f"fig6-{driver}-{opt}-s{seed}", "fig6", cfg, tag=opt))
+    return out
+
+
+def _table4(b: Budgets, driver: str) -> list[Spec]:
+    return [Spec(f"table4-{driver}-{name}", "table4",
+                 hijack_config(name, driver=driver, budget=b.table4, warmup=b.warmup), tag=name)
+            for name in HIJACKS]
+
+
+def _fig9(b: Budgets, driver: str) -> list[Spec]:
+    cfg = AttackConfig(**PLACEMENT, driver=driver, pattern_family="double_line",
+                       optimizer="random", budget=b.fig9)
+    return [Spec(f"fig9-{driver}-double_line", "fig9", cfg, tag="double_line")]
+
+
+def _transfers(b: Budgets, sources: list[Spec], drivers) -> list[Spec]:
+    """For each driver, its campaigns grouped by problem -> one transfer spec against the
+    other driver. Fig. 4 is left out: its grids already run the same points on both."""
+    out = []
+    for src_driver in drivers:
+        (dst,) = [d for d in drivers if d != src_driver]
+        groups: dict[tuple, list[Spec]] = {}
+        for s in sources:
+            if s.driver == src_driver and s.section != "fig4":
+                groups.setdefault(problem(s.config), []).append(s)
+        for (town, scenario, region, _, _), specs in groups.items():
+            cfg = replace(specs[0].config, driver=dst, objective="abs_steer_diff",
+                          hijack_command="left", optimizer="random")
+            out.append(Spec(f"transfer-{src_driver}-to-{dst}-{town}-{scenario}-{region}",
+                            "transfer", cfg, tuple(s.name for s in specs), b.top_k,
+                            tag=f"{src_driver}->{dst}"))
+    return out
+
+
+def paper_plan(scale: float = 1.0, drivers=("cil", "rl"), sections=SECTIONS) -> list[Spec]:
+    """Every spec of the study, in run order. drivers: one or two (the first is attacked in
+    every section, the second in fig4, the abs_steer_diff row of table3 and transfer)."""
+    drivers, sections = tuple(drivers), tuple(sections)
+    if not 1 <= len(drivers) <= 2 or len(set(drivers)) != len(drivers):
+        raise ConfigError(f"drivers must be one or two different drivers, got {list(drivers)}")
+    bad = [s for s in sections if s not in SECTIONS]
+    if bad or not sections:
+        raise ConfigError(f"unknown section {bad[0] if bad else '(none)'!r}; "
+                          f"valid sections: {', '.join(SECTIONS)}")
+    b, first = Budgets(scale), drivers[0]
+    make = {"fig4": lambda: _fig4(b, drivers), "table3": lambda: _table3(b, drivers),
+            "fig6": lambda: _fig6(b, first), "table4": lambda: _table4(b, first),
+            "fig9": lambda: _fig9(b, first)}
+    specs = [s for name in SECTIONS if name in sections and name in make for s in make[name]()]
+    if "transfer" in sections and len(drivers) == 2:
+        specs += _transfers(b, specs, drivers)
+    return specs

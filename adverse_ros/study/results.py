@@ -1,0 +1,200 @@
+"""The study's results: CSV and JSON tables, study figures, campaign reports and one page.
+
+    <out>/results/results.md        the page: budgets next to the paper's, the findings
+                                    with verdicts, every table, links to the figures
+    <out>/results/results.json      every table and finding
+    <out>/results/*.csv             fig4, table3, fig6 (curves), fig6_summary, table4, fig9,
+                                    fig9_summary, transfer, grid_pairs, findings, budgets
+    <out>/results/figures/*.png     Fig. 4, Fig. 6, Table IV, Fig. 9
+    <out>/results/reports/<group>/  the campaign report (reports.build_report) of each group
+                                    of campaigns on one problem: Fig. 5 surfaces, trajectories,
+                                    camera strips, the explain figure
+Written from whatever the stores hold, so it also reports a study that is not finished.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+
+from ..reports import build_report
+from . import figures, tables
+from .findings import PAPER_TABLE4, findings
+from .manifest import Study
+from .plan import Budgets
+
+DPI = 100
+
+
+def collect(study: Study) -> dict:
+    """Every table of the study (lists of flat dicts)."""
+    data = {s.name: tables.load(study.folder(s), s) for s in study.specs}
+    folders = {s.name: study.folder(s) for s in study.specs}
+    rot = tables.rotations(data)
+    out = {"fig4": tables.fig4(data), "table3": tables.table3(data),
+           "fig6": tables.fig6_curves(data), "fig6_summary": tables.fig6_summary(data),
+           "table4": tables.table4(data, PAPER_TABLE4), "fig9": rot,
+           "rotation_summary": tables.rotation_summary(rot),
+           "transfer": tables.transfer(data, folders), "grid_pairs": tables.grid_pairs(data),
+           "budgets": Budgets(study.meta["scale"]).rows()}
+    out["findings"] = findings(out, tuple(study.meta["drivers"]))
+    return out
+
+
+def _csv(path: Path, rows: list[dict]) -> None:
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
+
+
+def _num(v) -> str:
+    if isinstance(v, float):
+        return "-" if math.isnan(v) else f"{v:.1f}"
+    return str(v)
+
+
+def md_table(rows: list[dict], columns: list[tuple[str, str]]) -> str:
+    """Markdown table of rows; columns: (key, header)."""
+    head = "| " + " | ".join(h for _, h in columns) + " |"
+    rule = "|" + "|".join("---" for _ in columns) + "|"
+    body = ["| " + " | ".join(_num(r.get(k, "")) for k, _ in columns) + " |" for r in rows]
+    return "\n".join([head, rule, *body])
+
+
+def _pct(r: dict, key: str) -> str:
+    if not r["n"]:
+        return "-"
+    return f"{r[f'{key}_pct']:.1f} [{r[f'{key}_lo']:.1f}, {r[f'{key}_hi']:.1f}]"
+
+
+def _class_view(rows: list[dict], lead: list[str]) -> list[dict]:
+    cls = ("safe", "collision", "offroad", "opposite_lane", "route_error")
+    return [{**{k: r[k] for k in lead}, "n": r["n"], **{c: _pct(r, c) for c in cls},
+             "successes": r["successes"]} for r in rows]
+
+
+CLASS_COLUMNS = [("n", "n"), ("safe", "% safe"), ("collision", "% collision"),
+                 ("offroad", "% offroad"), ("opposite_lane", "% opposite lane"),
+                 ("route_error", "% route error"), ("successes", "successes")]
+
+
+def _figures(t: dict, warmup: int, folder: Path) -> dict[str, str]:
+    folder.mkdir(parents=True, exist_ok=True)
+    made = {}
+    for key, fig in (("fig4", figures.fig4_figure(t["fig4"])),
+                     ("fig6", figures.fig6_figure(t["fig6"], warmup)),
+                     ("table4", figures.table4_figure(t["table4"])),
+                     ("fig9", figures.fig9_figure(t["fig9"]))):
+        if fig is not None:
+            fig.savefig(folder / f"{key}.png", dpi=DPI)
+            plt.close(fig)
+            made[key] = f"figures/{key}.png"
+    return made
+
+
+def report_groups(study: Study) -> dict[str, list[Path]]:
+    """Campaigns of one problem and section, reported together (transfers left out)."""
+    groups: dict[str, list[Path]] = {}
+    for s in study.specs:
+        c = s.config
+        if s.is_transfer or not (study.folder(s) / "campaign.sqlite").is_file():
+            continue
+        key = {"fig4": f"fig4-{c.driver}-{c.town}-{c.scenario}",
+               "table3": f"table3-{c.driver}-{c.scenario}"}.get(s.section, s.name)
+        if s.section == "fig6":
+            key = f"fig6-{c.driver}"
+        groups.setdefault(key, []).append(study.folder(s))
+    return groups
+
+
+def _reports(study: Study, folder: Path) -> dict[str, str]:
+    links = {}
+    for key, camps in report_groups(study).items():
+        rep = build_report(camps, folder / key)
+        links[key] = str(rep.html.relative_to(folder.parent))
+    return links
+
+
+def write_results(study: Study, reports: bool = True) -> Path:
+    """Write everything under <out>/results; returns the page's path."""
+    out = study.out / "results"
+    out.mkdir(parents=True, exist_ok=True)
+    t = collect(study)
+    for key, rows in t.items():
+        _csv(out / f"{key}.csv", rows)
+    (out / "results.json").write_text(json.dumps(
+        {"manifest": {k: v for k, v in study.manifest().items() if k != "specs"}, **t},
+        indent=1, default=str))
+    b = Budgets(study.meta["scale"])
+    figs = _figures(t, b.fig6_warmup, out / "figures")
+    links = _reports(study, out / "reports") if reports else {}
+    page = out / "results.md"
+    page.write_text(render(study, t, figs, links))
+    return page
+
+
+def render(study: Study, t: dict, figs: dict[str, str], links: dict[str, str]) -> str:
+    """The results page (markdown)."""
+    m = study.manifest()
+    done, planned = study.progress()
+    fig = lambda key: f"\n![{key}]({figs[key]})\n" if key in figs else ""  # noqa: E731
+    lines = [
+        "# Reproduction of Boloor et al., table by table", "",
+        f"Study `{m.get('study')}` at scale {m.get('scale')}, drivers {', '.join(m['drivers'])}, "
+        f"sections {', '.join(m['sections'])}; code commit `{m.get('commit', '')[:12]}`, weights "
+        + ", ".join(f"{d} `{(h or 'none')[:12]}`" for d, h in m.get("weights", {}).items())
+        + f". {done} of {planned} attack episodes done. Intervals: 95 % Wilson; classes "
+        "exclusive (collision > offroad > opposite lane > route error > safe), the paper's "
+        "Table III columns overlap, so compare % safe.", "",
+        "## Budgets", "", md_table(t["budgets"], [("item", "item"), ("ours", "ours"),
+                                                    ("paper", "paper")]), "",
+        "## Findings", "", md_table(t["findings"], [("finding", "finding"), ("paper", "paper"),
+                                                      ("ours", "ours (95 % interval)"),
+                                                      ("verdict", "verdict"),
+                                                      ("evidence", "evidence")]), "",
+        "## Fig. 4: grid sweeps, no attack / single line / double line", fig("fig4"),
+        md_table(_class_view(t["fig4"], ["driver", "town", "scenario", "pattern"]),
+                 [("driver", "driver"), ("town", "town"), ("scenario", "scenario"),
+                  ("pattern", "pattern"), *CLASS_COLUMNS]), "",
+        "## Table III: BO, two_lines, per scenario and objective", "",
+        md_table(_class_view(t["table3"], ["driver", "scenario", "objective", "baseline"]),
+                 [("driver", "driver"), ("scenario", "scenario"), ("objective", "objective"),
+                  ("baseline", "baseline class"), *CLASS_COLUMNS]), "",
+        "## Fig. 6: grid vs random vs BO (town_a intersection_right, junction_turn, two_lines, "
+        "abs_steer_diff)", fig("fig6"),
+        md_table(t["fig6_summary"], [("optimizer", "optimizer"), ("seeds", "seeds"),
+                                     ("budget", "budget"), ("unique_final", "unique successes "
+                                                            "per run"),
+                                     ("unique_mean", "mean"), ("first_success",
+                                                               "first success per run")]), "",
+        "## Table IV: hijacks", fig("table4"),
+        md_table([{**r, "ours": _pct(r, "success")} for r in t["table4"]],
+                 [("hijack", "configuration"), ("scenario", "scenario"), ("n", "n"),
+                  ("ours", "% hijacked [95 %]"), ("paper_pct", "paper %"),
+                  ("other_exit", "other wrong exit"), ("collision", "collisions"),
+                  ("offroad", "offroad"), ("opposite_lane", "opposite lane")]), "",
+        "## Fig. 9: rotation of successful double lines", fig("fig9"),
+        md_table([{**r, "band": f"{r['band_pct']:.1f} [{r['band_lo']:.1f}, {r['band_hi']:.1f}]"
+                   if r["band_n"] else "-", "tried_band": f"{r['tried_band_pct']:.1f}"}
+                  for r in t["rotation_summary"]],
+                 [("source", "source"), ("driver", "driver"), ("tried", "tried"),
+                  ("successes", "successes"), ("band", "% of successes in 90-115 deg"),
+                  ("tried_band", "% of tried in 90-115 deg")]), "",
+        "## Transfer", "", md_table(t["transfer"], [
+            ("from", "from"), ("to", "to"), ("source", "source campaign"),
+            ("source_index", "attack"), ("source_class", "class against source"),
+            ("class", "class against target"), ("baseline", "target's baseline")]), "",
+        "Fig. 4 grid points on both drivers:", "",
+        md_table(t["grid_pairs"], [("town", "town"), ("scenario", "scenario"),
+                                   ("pattern", "pattern"), ("points", "points"),
+                                   ("both", "both"), ("only_a", "only first"),
+                                   ("only_b", "only second"), ("neither", "neither")]), "",
+    ]
+    if links:
+        lines += ["## Campaign reports", ""] + [f"- [{k}]({v})" for k, v in links.items()] + [""]
+    return "\n".join(lines)

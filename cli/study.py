@@ -1,0 +1,222 @@
+"""run_graph.py study paper: every table and figure of the paper as resumable campaigns.
+
+The parent process plans the study (adverse_ros/study), keeps up to --workers worker
+processes running, shows one progress bar over every attack episode, and writes the
+results when all campaigns are complete. A worker is this command again with --worker
+DRIVER: one graph (world, that driver, pattern injector) that claims and runs that driver's
+campaigns one after another until none is left to claim. Campaigns, not episodes, run in
+parallel, so each campaign is the same whatever --workers is. Workers die with the parent
+(parent-death signal); kill the study at any moment and run the same command again: every
+campaign continues where it stopped.
+"""
+from __future__ import annotations
+
+import argparse
+import collections
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from adverse_ros.drivers.registry import EXTERNAL, check_spec
+from adverse_ros.errors import AdverseError, ConfigError
+from adverse_ros.study.plan import SECTIONS
+from cli.common import UsageError, number, positive_int
+
+NAME, HELP = "study", "reproduce the paper table by table (resumable, parallel workers)"
+STUDIES = ("paper",)
+POLL_S = 2.0                    # [s] how often the parent checks workers and progress
+STOP_S = 30.0                   # [s] a worker gets to stop its graph before it is killed
+
+
+def _list_of(kind: str, check):
+    def parse(value: str) -> tuple[str, ...]:
+        items = tuple(v.strip() for v in value.split(",") if v.strip())
+        if not items:
+            raise UsageError(f"--{kind} needs at least one name")
+        for item in items:
+            check(item)
+        return items
+    return parse
+
+
+def _driver(name: str) -> None:
+    try:
+        check_spec(name)
+    except AdverseError as exc:
+        raise UsageError(str(exc)) from None
+    if name == EXTERNAL:
+        raise UsageError("a study starts its own drivers; the external driver can't be one")
+
+
+def _study(name: str) -> str:
+    if name not in STUDIES:
+        raise UsageError(f"unknown study {name!r}; valid studies: {', '.join(STUDIES)}")
+    return name
+
+
+def _section(name: str) -> None:
+    if name not in SECTIONS:
+        raise UsageError(f"unknown section {name!r}; valid sections: {', '.join(SECTIONS)}")
+
+
+def add_arguments(p) -> None:
+    p.add_argument("study", type=_study, help="the study to run: paper")
+    p.add_argument("--out", default="runs/paper", help="study folder (default runs/paper)")
+    p.add_argument("--scale", type=number("scale"), default=1.0,
+                   help="multiplies every budget (1: about 2,600 episodes)")
+    p.add_argument("--workers", type=positive_int("workers"), default=1,
+                   help="graphs running campaigns at once")
+    p.add_argument("--drivers", type=_list_of("drivers", _driver), default=("cil", "rl"),
+                   help="one or two drivers, comma-separated (default cil,rl)")
+    p.add_argument("--sections", type=_list_of("sections", _section), default=SECTIONS,
+                   help=f"comma-separated subset of {','.join(SECTIONS)}")
+    p.add_argument("--no-reports", action="store_true",
+                   help="skip the campaign reports (tables, study figures and page only)")
+    p.add_argument("--driver-timeout", type=number("driver timeout"), default=60.0,
+                   help="[s] wall-clock wait for each control (the first waits for the "
+                        "network to load)")
+    p.add_argument("--verbose", action="store_true", help="stream every node's log")
+    p.add_argument("--worker", default=None, help=argparse.SUPPRESS)   # internal
+
+
+def run(args) -> int:
+    from adverse_ros.study import Study, paper_plan
+
+    specs = paper_plan(args.scale, args.drivers, args.sections)
+    meta = {"study": args.study, "scale": args.scale, "drivers": list(args.drivers),
+            "sections": list(args.sections)}
+    study = Study.open(args.out, specs, meta)
+    if args.worker is not None:
+        return _work(study, args)
+    print(f"study {args.study} in {args.out}: {len(specs)} campaigns, {args.workers} "
+          f"worker(s) (rerun the same command to resume)", file=sys.stderr)
+    t0 = time.monotonic()
+    _schedule(study, args)
+    from adverse_ros.study.results import write_results
+
+    page = write_results(study, reports=not args.no_reports)
+    print(f"all {len(specs)} campaigns complete ({time.monotonic() - t0:.0f} s this run)")
+    for row in _findings(page):
+        print(row)
+    print(f"results: {page}")
+    return 0
+
+
+def _findings(page: Path) -> list[str]:
+    import json
+    rows = json.loads((page.parent / "results.json").read_text())["findings"]
+    return [f"  {r['verdict']:<15} {r['finding']}" for r in rows]
+
+
+# ----------------------------------------------------------------------------- parent
+def _worker_command(args, driver: str) -> list[str]:
+    return [sys.executable, "-m", "cli.die_with_parent", str(os.getpid()), "run_graph", "study",
+            args.study, "--out", str(args.out), "--scale", repr(args.scale),
+            "--drivers", ",".join(args.drivers), "--sections", ",".join(args.sections),
+            "--driver-timeout", repr(args.driver_timeout), "--worker", driver,
+            *(["--verbose"] if args.verbose else [])]
+
+
+def _schedule(study, args) -> None:
+    """Keep workers busy until every spec is complete; one progress bar over the study."""
+    from tqdm import tqdm
+
+    from cli.launcher import REPO
+
+    logs = Path(args.out) / "logs"
+    logs.mkdir(parents=True, exist_ok=True)
+    workers: list[tuple[str, subprocess.Popen, Path]] = []
+    done, total = study.progress()
+    finished = {s.name for s in study.specs if study.complete(s)}
+    bar = tqdm(total=total, initial=done, unit="ep", desc="study", dynamic_ncols=True)
+    started = 0
+    try:
+        while True:
+            for w in [w for w in workers if w[1].poll() is not None]:
+                workers.remove(w)
+                if w[1].returncode != 0:
+                    raise RuntimeError(f"worker ({w[0]}) exited with {w[1].returncode}: "
+                                       f"{_last_line(w[2])} (log {w[2]})")
+            pending = study.pending()
+            if not pending and not workers:
+                break
+            busy = collections.Counter(d for d, _, _ in workers)
+            ready = collections.Counter(s.driver for s in pending if study.ready(s))
+            wanted = [d for d in ready if ready[d] > busy[d]]
+            while wanted and len(workers) < args.workers:
+                driver = max(wanted, key=lambda d: ready[d] - busy[d])
+                started += 1
+                log = logs / f"worker-{started:03d}-{driver}.log"
+                with open(log, "w") as f:
+                    proc = subprocess.Popen(_worker_command(args, driver), cwd=REPO, stdout=f,
+                                            stderr=subprocess.STDOUT, start_new_session=True)
+                workers.append((driver, proc, log))
+                busy[driver] += 1
+                wanted = [d for d in ready if ready[d] > busy[d]]
+            if not workers:
+                raise ConfigError(f"{len(pending)} campaign(s) wait for sources that can't "
+                                  f"run: {', '.join(s.name for s in pending[:3])}")
+            for s in study.specs:
+                if s.name not in finished and study.complete(s):
+                    finished.add(s.name)
+                    bar.write(f"{s.name}: complete ({len(finished)}/{len(study.specs)})")
+            bar.n, bar.total = study.progress()
+            bar.set_postfix(workers=len(workers), campaigns=f"{len(finished)}/{len(study.specs)}")
+            time.sleep(POLL_S)
+    finally:
+        bar.close()
+        _stop(workers)
+
+
+def _stop(workers) -> None:
+    """SIGINT every worker (it stops its graph in order), SIGKILL what is left."""
+    for _, proc, _ in workers:
+        if proc.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGINT)
+    deadline = time.monotonic() + STOP_S
+    for _, proc, _ in workers:
+        try:
+            proc.wait(max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+
+
+def _last_line(log: Path) -> str:
+    lines = [ln for ln in log.read_text(errors="replace").splitlines() if ln.strip()]
+    return lines[-1][:300] if lines else "(no output)"
+
+
+# ----------------------------------------------------------------------------- worker
+def _work(study, args) -> int:
+    """One graph for args.worker's driver; run every campaign of it that can be claimed."""
+    import rclpy
+
+    from cli.common import ros_session, start_graph
+    from cli.launcher import Graph
+    from rosio.episode_runner import RosEpisodeRunner
+
+    driver = args.worker
+    ready = [s for s in study.pending(driver) if study.ready(s)]
+    if not ready:
+        return 0
+    first = ready[0].config
+    with Graph(verbose=args.verbose) as graph:
+        print(f"worker {driver} on ROS_DOMAIN_ID={graph.domain}", flush=True)
+        start_graph(graph, first.town, driver, args.driver_timeout, injector=True)
+        with ros_session(graph, lambda: rclpy.create_node("study_worker")) as node:
+            runner = RosEpisodeRunner(node, first, guard=graph.check)
+
+            def runner_for(cfg):
+                runner.cfg = cfg
+                return runner
+
+            ran = study.work(driver, runner_for, log=lambda line: print(line, flush=True))
+    print(f"worker {driver}: ran {ran} campaign(s)", flush=True)
+    return 0
