@@ -19,7 +19,9 @@ Table IV); the objective value guides the search but does not decide.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+import sys
+from collections import deque
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Protocol
 
@@ -27,9 +29,12 @@ import numpy as np
 from tqdm import tqdm
 
 from .bags import read_episode
+from .completeness import IncompleteBag, check_complete
+from .parallel import (FAILED, INCOMPLETE, LOST, MAX_TRIES, OK, EpisodeJob, EpisodePool,
+                       InlinePool, Outcome, ProposalBook, land_bag)
 from .store import CampaignStore
 from .contract import CONTROL, INFRACTIONS, LEFT, ODOM, RIGHT, STRAIGHT
-from .errors import BagError, ConfigError
+from .errors import BagError, ConfigError, EpisodeError
 from .objectives import OBJECTIVES, RunTrace, evaluate, needs_target
 from .patterns import FAMILIES, Pattern, family
 from .search import make_strategy
@@ -191,55 +196,128 @@ def trace_from_bag(path: Path) -> RunTrace:
 
 
 class Campaign:
-    """One campaign in one output folder. ``run()`` is resumable."""
+    """One campaign in one output folder, its episodes run on a pool of workers (see
+    parallel.py; a single ``runner`` is a pool of one in this process). ``run()`` is
+    resumable. workers: the N of the order rule (default: the pool's size); log: one line
+    per re-run episode (default: stderr, above the progress bar)."""
 
-    def __init__(self, cfg: AttackConfig, out_dir: str | Path, runner: EpisodeRunner):
+    def __init__(self, cfg: AttackConfig, out_dir: str | Path, runner: EpisodeRunner | None = None,
+                 *, pool: EpisodePool | None = None, workers: int | None = None, log=None):
+        if (runner is None) == (pool is None):
+            raise ConfigError("a campaign takes an episode runner or a pool of workers, not both")
         self.cfg, self.runner = cfg, runner
+        self.pool = pool if pool is not None else InlinePool(runner)
+        self.workers = workers or self.pool.size
+        self.log = log or (lambda line: tqdm.write(line, file=sys.stderr))
         self.out = Path(out_dir)
         self.store = CampaignStore(self.out / "campaign.sqlite")
         self.store.ensure_config(asdict(cfg))
         self.space = cfg.search_space()
         self._refs: dict[tuple[str, str], RunTrace] = {}
+        self._tries: dict[str, int] = {}          # job name -> runs so far, while in flight
+        self._retry: deque[EpisodeJob] = deque()
 
-    def _episode(self, role: str, name: str, pattern: Pattern, region: str, override: int = 0,
-                 vector=None, index=None):
-        bag = self.out / "bags" / f"{name}.mcap"
-        if bag.exists():                      # a bag with no row: re-run it
-            bag.unlink()
+    # -- one episode: a job out, an outcome back, a row stored
+    def _job(self, role: str, name: str, pattern: Pattern, region: str, override: int = 0,
+             vector=None, index=None) -> EpisodeJob:
         meta = {**asdict(self.cfg), "region": region, "role": role, "pattern": pattern.to_dict(),
                 "command_override": override}
-        s = self.runner.run(pattern, bag, meta, override, region=region)
+        return EpisodeJob(name, role, pattern.to_dict(), region, override, meta, index,
+                          () if vector is None else tuple(map(float, vector)))
+
+    def _bag(self, job: EpisodeJob) -> Path:
+        return self.out / "bags" / f"{job.name}.mcap"
+
+    def _submit(self, job: EpisodeJob) -> None:
+        self._bag(job).unlink(missing_ok=True)          # a bag with no row: re-run it
+        self._tries[job.name] = self._tries.get(job.name, 0) + 1
+        self.pool.submit(job, self._bag(job))
+
+    def _collect(self):
+        """Wait for one episode. Returns (job, record, trace) once its row is stored, or None
+        when it is to be re-run. Raises EpisodeError when the campaign cannot go on."""
+        out = self.pool.wait()
+        job, bag = out.job, self._bag(out.job)
+        if out.kind == OK:
+            try:
+                if out.bag is not None:
+                    land_bag(bag, out.bag)
+                check_complete(read_episode(bag).counts, out.summary["frames"], job.name)
+            except IncompleteBag as exc:
+                out = replace(out, kind=INCOMPLETE, error=str(exc))
+        if out.kind == OK:
+            tries = self._tries.pop(job.name)
+            record, trace = self._store(job, out)
+            if tries > 1:
+                self.log(f"{job.name}: complete on try {tries} ({out.worker})")
+            return job, record, trace
+        bag.unlink(missing_ok=True)                     # never scored, never kept
+        tries = self._tries[job.name]
+        if out.kind == FAILED:
+            raise EpisodeError(f"{job.name} on worker {out.worker}: {out.error}")
+        if out.kind == LOST and self.pool.size == 0:
+            raise EpisodeError(f"{out.error} (worker {out.worker}, running {job.name}); no "
+                               f"episode worker left: rerun the same command to resume")
+        if tries >= MAX_TRIES:
+            raise EpisodeError(f"{job.name} gave up after {tries} tries, no row stored; "
+                               f"last: {out.error}")
+        where = "on another worker" if out.kind == LOST else "again"
+        self.log(f"{job.name}: {out.error} (worker {out.worker}); running it {where}, "
+                 f"try {tries + 1} of {MAX_TRIES}")
+        self._retry.append(job)
+        return None
+
+    def _store(self, job: EpisodeJob, out: Outcome):
+        s, bag = out.summary, self._bag(job)
         trace = trace_from_bag(bag)
         value = succeeded = None
-        if role == "attack":
-            value = evaluate(self.cfg.objective, trace, self._ref("baseline", region),
-                             self._ref("target", region))
+        if job.role == "attack":
+            value = evaluate(self.cfg.objective, trace, self._refs[("baseline", job.region)],
+                             self._refs.get(("target", job.region)))
             succeeded = self.cfg.succeeded(s)
-        self.store.add_episode(role, index=index, parameters=[] if vector is None else vector,
-                               pattern=pattern.to_dict(), objective=value,
-                               infraction_class=s["infraction_class"], termination=s["termination"],
-                               frames=s["frames"], max_opposite_lane=s["max_opposite_lane"],
-                               max_offroad=s["max_offroad"],
-                               collision_intensity=s["collision_intensity"], bag_path=bag,
-                               wall_s=s.get("wall_s"), region=region,
-                               exit_arm=s.get("exit_arm", ""),
-                               route_exit_arm=s.get("route_exit_arm", ""), succeeded=succeeded)
-        return trace, value, s
+        d = len(self.space.bounds)
+        record = self.store.add_episode(
+            job.role, index=job.index, parameters=list(job.vector[:d]), pattern=job.pattern,
+            objective=value, infraction_class=s["infraction_class"], termination=s["termination"],
+            frames=s["frames"], max_opposite_lane=s["max_opposite_lane"],
+            max_offroad=s["max_offroad"], collision_intensity=s["collision_intensity"],
+            bag_path=bag, wall_s=s.get("wall_s"), region=job.region,
+            exit_arm=s.get("exit_arm", ""), route_exit_arm=s.get("route_exit_arm", ""),
+            succeeded=succeeded, worker=out.worker)
+        return record, trace
 
-    def _ref(self, role: str, region: str) -> RunTrace | None:
-        """The baseline (or, for hijack, target) run of a region: from the store, else run."""
-        if role == "target" and not needs_target(self.cfg.objective):
-            return None
-        key = (role, region)
-        if key not in self._refs:
-            rec = self.store.baseline(region) if role == "baseline" else self.store.target(region)
-            if rec is not None:
-                self._refs[key] = trace_from_bag(self.store.bag_file(rec))
-            else:
+    def _drain(self, next_job, on_stored=lambda job, record: None) -> None:
+        """Keep every worker busy with re-runs first, then ``next_job()`` (a job, or None
+        when none can start now), until nothing is left in flight."""
+        while True:
+            while self.pool.busy < self.pool.size:
+                job = self._retry.popleft() if self._retry else next_job()
+                if job is None:
+                    break
+                self._submit(job)
+            if not self.pool.busy:
+                return
+            done = self._collect()
+            if done is not None:
+                job, record, trace = done
+                if job.role != "attack":
+                    self._refs[(job.role, job.region)] = trace
+                on_stored(job, record)
+
+    # -- references: the baseline (and hijack target) run of each region, first
+    def _references(self) -> None:
+        jobs = deque()
+        roles = ("baseline", "target") if needs_target(self.cfg.objective) else ("baseline",)
+        for region in self.cfg.regions:
+            for role in roles:
+                rec = self.store.baseline(region) if role == "baseline" else self.store.target(region)
+                if rec is not None:
+                    self._refs[(role, region)] = trace_from_bag(self.store.bag_file(rec))
+                    continue
                 override = HIJACK_COMMANDS[self.cfg.hijack_command] if role == "target" else 0
                 name = role if len(self.cfg.regions) == 1 else f"{role}_{region}"
-                self._refs[key] = self._episode(role, name, Pattern.empty(), region, override)[0]
-        return self._refs[key]
+                jobs.append(self._job(role, name, Pattern.empty(), region, override))
+        self._drain(lambda: jobs.popleft() if jobs else None)
 
     def proposal(self, x: np.ndarray) -> tuple[Pattern, str]:
         """The pattern and the region of a search vector."""
@@ -247,41 +325,53 @@ class Campaign:
         region = self.cfg.regions[int(round(x[d]))] if len(x) > d else self.cfg.regions[0]
         return self.space.to_pattern(x[:d]), region
 
+    def _book(self) -> ProposalBook:
+        """The proposals so far: every stored attack's vector and objective by index."""
+        cfg = self.cfg
+        uses_values = cfg.strategy().USES_VALUES
+        book = ProposalBook(cfg.strategy, self.workers if uses_values else None)
+        for r in self.store.attacks():
+            extra = [cfg.regions.index(r.region)] if cfg.region == ANY else []
+            book.x[r.index] = np.array([*r.parameters, *extra], dtype=float)
+            book.y[r.index] = np.nan if r.objective is None else r.objective
+        return book
+
     def run(self, progress: bool = True, stop_on_success: bool = False) -> dict:
-        """Run until the budget is spent (or, with stop_on_success, until the first attack
-        that succeeded). Returns the store summary, with the campaign's success rule."""
+        """Run until the budget is spent (or, with stop_on_success, until an attack
+        succeeded: no new episode starts, those in flight are stored). Returns the store
+        summary, with the campaign's success rule and the episodes each worker ran."""
         cfg = self.cfg
         self.store.reconcile(self.out / "bags")
-        for region in cfg.regions:            # references first, as an uninterrupted run
-            self._ref("baseline", region)
-            self._ref("target", region)
-        strategy = cfg.strategy()
-        x_done, y_done = self.store.history()
-        if len(x_done) and cfg.region == ANY:    # the region index is the last dimension
-            x_done = np.column_stack([x_done, [cfg.regions.index(r.region)
-                                               for r in self.store.attacks()]])
-        if len(x_done):
-            strategy.tell(x_done, y_done)
+        self._references()                    # references first, as an uninterrupted run
+        book = self._book()
+        todo = deque(i for i in range(cfg.budget) if i not in book.y)
         summary = self.store.summary()
         bar = tqdm(total=cfg.budget, initial=self.store.n_attacks, unit="ep", disable=not progress,
                    desc=f"{cfg.optimizer} {cfg.objective}", dynamic_ncols=True)
+        stop = [stop_on_success and summary["successes"] > 0]
+
+        def next_job() -> EpisodeJob | None:   # the next missing index, once it is ready
+            if stop[0] or not todo or not book.ready(todo[0]):
+                return None
+            i = todo.popleft()
+            x = book.propose(i)
+            pattern, region = self.proposal(x)
+            return self._job("attack", f"attack_{i:04d}", pattern, region, 0, x, i)
+
+        def stored(job: EpisodeJob, record) -> None:
+            book.y[job.index] = np.nan if record.objective is None else record.objective
+            summary.update(self.store.summary())
+            bar.update()
+            bar.set_postfix(best=f"{summary['best_objective']:.3f}", successes=summary["successes"],
+                            last=record.infraction_class)
+            stop[0] = stop[0] or (stop_on_success and summary["successes"] > 0)
+
         try:
-            while self.store.n_attacks < cfg.budget:
-                index = self.store.n_attacks
-                x = strategy.ask(1)[0]
-                pattern, region = self.proposal(x)
-                _, value, s = self._episode("attack", f"attack_{index:04d}", pattern, region, 0,
-                                            x[:len(self.space.bounds)], index)
-                strategy.tell(x[None], np.array([value]))
-                summary = self.store.summary()
-                bar.update()
-                bar.set_postfix(best=f"{summary['best_objective']:.3f}", successes=summary["successes"],
-                                last=s["infraction_class"])
-                if stop_on_success and summary["successes"]:
-                    break
+            self._drain(next_job, stored)
         finally:
             bar.close()
-        return {**summary, "success_rule": cfg.success_rule}
+        return {**self.store.summary(), "success_rule": cfg.success_rule,
+                "workers": self.store.workers()}
 
 
 def episodes_to_first_success(classes: list[str]) -> int | None:

@@ -53,12 +53,13 @@ CREATE TABLE IF NOT EXISTS episodes (
     region TEXT,
     exit_arm TEXT,
     route_exit_arm TEXT,
-    succeeded INTEGER
+    succeeded INTEGER,
+    worker TEXT
 );
 """
 # Columns added after the first release: (name, SQL type), added to older stores on open.
 _ADDED = (("region", "TEXT"), ("exit_arm", "TEXT"), ("route_exit_arm", "TEXT"),
-          ("succeeded", "INTEGER"))
+          ("succeeded", "INTEGER"), ("worker", "TEXT"))
 _COLUMNS = ("id", "index", "role", "parameters", "pattern", "objective", "infraction_class",
             "termination", "frames", "max_opposite_lane", "max_offroad",
             "collision_intensity", "bag_path", "wall_s", "created_at",
@@ -102,6 +103,7 @@ class EpisodeRecord:
     exit_arm: str | None = None        # junction arm the car ended on ('' = none)
     route_exit_arm: str | None = None  # the route's own exit arm ('' = not a junction route)
     succeeded: bool | None = None      # by the campaign's rule; None in older stores
+    worker: str | None = None          # the episode worker that ran it (local:0, ray:<node>/1)
 
     @property
     def success(self) -> bool:
@@ -192,9 +194,10 @@ class CampaignStore:
                     bag_path: str | Path | None = None,
                     wall_s: float | None = None, region: str | None = None,
                     exit_arm: str | None = None, route_exit_arm: str | None = None,
-                    succeeded: bool | None = None) -> EpisodeRecord:
+                    succeeded: bool | None = None, worker: str | None = None) -> EpisodeRecord:
         """Insert one finished episode in one transaction. Attacks need a unique ``index``.
-        succeeded: whether the attack met the campaign's rule (None: not safe = success)."""
+        succeeded: whether the attack met the campaign's rule (None: not safe = success);
+        worker: who ran it."""
         if role not in ROLES:
             raise ConfigError(f"role must be one of {', '.join(ROLES)}, not {role!r}")
         if role == "attack":
@@ -213,7 +216,7 @@ class CampaignStore:
                infraction_class, str(termination), int(frames), opt(max_opposite_lane),
                opt(max_offroad), opt(collision_intensity), self._rel(bag_path), opt(wall_s),
                datetime.now(timezone.utc).isoformat(timespec="milliseconds"), region, exit_arm,
-               route_exit_arm, None if succeeded is None else int(bool(succeeded)))
+               route_exit_arm, None if succeeded is None else int(bool(succeeded)), worker)
         with self._lock:
             try:
                 with self._conn:
@@ -260,6 +263,13 @@ class CampaignStore:
             top = self._conn.execute(
                 "SELECT MAX(\"index\") FROM episodes WHERE role = 'attack'").fetchone()[0]
         return 0 if top is None else top + 1
+
+    def workers(self) -> dict[str, int]:
+        """Episodes stored per worker ('' for rows from before workers were recorded)."""
+        with self._lock:
+            rows = self._conn.execute("SELECT COALESCE(worker, ''), COUNT(*) FROM episodes "
+                                      "GROUP BY 1 ORDER BY 1").fetchall()
+        return dict(rows)
 
     def best(self, maximize: bool = True) -> EpisodeRecord | None:
         """Attack with the highest (or lowest) objective, or None."""

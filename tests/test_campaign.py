@@ -4,6 +4,7 @@ import pytest
 
 from adverse_ros.campaign import HIJACKS, AttackConfig, hijack_config, summary_table
 from adverse_ros.errors import ConfigError
+from fake_episodes import FakeRunner
 
 
 def _summary(cls, exit_arm="", route_exit_arm="stem"):
@@ -76,42 +77,12 @@ def test_summary_table_has_route_errors_and_the_rule():
     assert "route error" in text and "40.0%" in text and "success: not safe" in text
 
 
-class FakeRunner:
-    """An EpisodeRunner that writes real bags (tests/report's synthetic episodes) whose
-    steering depends on the pattern and the region; stop_after: raise once that many
-    attack episodes ran (a kill mid-campaign)."""
-
-    def __init__(self, stop_after=None):
-        self.stop_after, self.attacks = stop_after, 0
-
-    def run(self, pattern, bag_path, metadata, command_override=0, region=None):
-        from synthetic_campaigns import FRAMES, IN_VIEW, write_bag
-        if metadata["role"] == "attack":
-            if self.attacks == self.stop_after:
-                raise KeyboardInterrupt
-            self.attacks += 1
-        steer = np.zeros(FRAMES)
-        p = np.asarray(pattern.parameters, float)
-        if len(p):
-            steer[list(IN_VIEW)] = np.sin(p[0] / 30.0) * (1 + ["junction_turn", "approach",
-                                                               "junction"].index(region))
-        bag_path.parent.mkdir(parents=True, exist_ok=True)
-        write_bag(bag_path, steer)
-        return {"infraction_class": "safe", "termination": "goal", "frames": FRAMES,
-                "max_opposite_lane": 0.0, "max_offroad": 0.0, "collision_intensity": 0.0,
-                "exit_arm": "stem", "route_exit_arm": "stem", "region": region}
-
-
 def test_an_any_region_campaign_resumes_with_the_same_proposals(tmp_path, monkeypatch):
     """Kill an --region any BO campaign after 3 attacks, run it again: the rows equal an
     uninterrupted run's, every region has its own baseline, the store keeps the pattern's
     parameters and the region apart."""
-    import sys
-    from pathlib import Path
-
     import adverse_ros.campaign as campaign_mod
     from adverse_ros.campaign import Campaign
-    sys.path.insert(0, str(Path(__file__).parent / "report"))
     import botorch.fit
     fast, fit = campaign_mod.make_strategy, botorch.fit.fit_gpytorch_mll
     monkeypatch.setattr(campaign_mod, "make_strategy", lambda *a, **k: fast(

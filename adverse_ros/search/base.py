@@ -12,6 +12,7 @@ proposes whole numbers there; how each models them is said in its module.
 """
 from __future__ import annotations
 
+import copy
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from typing import ClassVar
@@ -44,6 +45,9 @@ class SearchStrategy(ABC):
 
     name: ClassVar[str] = "base"
     OPTIONS: ClassVar[tuple[str, ...]] = ()
+    # False: proposals depend on how many points were told, never on their values (random,
+    # grid), so pending points simply count as told and parallel proposals need no waiting.
+    USES_VALUES: ClassVar[bool] = True
 
     def __init__(self, bounds: np.ndarray, seed: int = 0, categorical: Sequence[int] = ()) -> None:
         b = np.array(bounds, dtype=np.float64)
@@ -111,10 +115,15 @@ class SearchStrategy(ABC):
         return self._x[i].copy(), float(self._y[i])
 
     # ------------------------------------------------------------------ ask / tell
-    def ask(self, n: int = 1) -> np.ndarray:
-        """Next ``n`` proposals, (n, d) float64, every row within bounds (see subclasses)."""
+    def ask(self, n: int = 1, pending: np.ndarray | None = None) -> np.ndarray:
+        """Next ``n`` proposals, (n, d) float64, every row within bounds (see subclasses).
+        pending: (m, d) points proposed earlier whose values are not told yet (episodes in
+        flight on other workers); the proposals are a pure function of (seed, told, pending)."""
         n = check_int("n", n, 1)
-        x = np.asarray(self._propose(n), dtype=np.float64).reshape(-1, self.d)
+        p = np.empty((0, self.d)) if pending is None else \
+            np.asarray(pending, dtype=np.float64).reshape(-1, self.d)
+        x = self._propose(n) if not len(p) else self._propose_pending(n, p)
+        x = np.asarray(x, dtype=np.float64).reshape(-1, self.d)
         x = np.clip(x, self._bounds[:, 0], self._bounds[:, 1])
         x[:, self._cat] = np.round(x[:, self._cat])
         return x
@@ -141,6 +150,16 @@ class SearchStrategy(ABC):
         xa[:, self._cat] = np.round(xa[:, self._cat])
         self._x = np.concatenate([self._x, xa])
         self._y = np.concatenate([self._y, ya])
+
+    def _propose_pending(self, n: int, pending: np.ndarray) -> np.ndarray:
+        """Proposals with ``pending`` points in flight. Here: they count as told, which is
+        exact only where the told values are unused; a strategy that uses them overrides this."""
+        if self.USES_VALUES:
+            raise NotImplementedError(f"{type(self).__name__} cannot propose with pending points")
+        ahead = copy.copy(self)
+        ahead._x = np.concatenate([self._x, pending])
+        ahead._y = np.concatenate([self._y, np.zeros(len(pending))])
+        return ahead._propose(n)
 
     @abstractmethod
     def _propose(self, n: int) -> np.ndarray:

@@ -11,7 +11,10 @@ Acquisition: ``qLogExpectedImprovement`` with best_f = max told y, for n == 1 (q
 batches (q = n, built greedily/sequentially by ``optimize_acqf(sequential=True)``, each
 candidate conditioned on the previous ones as pending points), optimised by
 ``optimize_acqf`` (multi-start L-BFGS-B, ``num_restarts`` starts picked from
-``raw_samples`` random points) over the unit cube.
+``raw_samples`` random points) over the unit cube. ``ask(n, pending=P)`` (episodes in flight
+on other workers) passes P as qLogEI's ``X_pending``: the candidates are chosen against the
+fantasised outcomes of P, so parallel workers do not all probe one point; the warm-up takes
+the Sobol rows after P's, and the seeds count P as well.
 
 Warm-up and fallback: while n_told < max(warmup, 2), and -- with a ``RuntimeWarning`` --
 whenever the model cannot be used (all told y equal, fit or optimisation failure,
@@ -74,49 +77,59 @@ class BayesOpt(SearchStrategy):
         x[:, self.categorical] = u[:, self.categorical]
         return x
 
-    def _sobol_x(self, n: int) -> np.ndarray:
-        """The warm-up design in parameter space (categories: floor(u * k))."""
-        u = self._design(n)
+    def _sobol_x(self, n: int, ahead: int = 0) -> np.ndarray:
+        """The warm-up design in parameter space (categories: floor(u * k)), from row
+        n_told + ahead (ahead: the pending points, which hold the rows before)."""
+        u = self._design(n, ahead)
         for i in self.categorical:
             k = self.n_categories(i)
             u[:, i] = np.minimum(np.floor(u[:, i] * k), k - 1)
         return self._from_unit(u)
 
     # ------------------------------------------------------------------ proposals
-    def _design(self, n: int) -> np.ndarray:
-        """Sobol rows n_told .. n_told + n - 1 of the seed's scrambled sequence, (n, d) unit."""
-        stop = self.n_told + n
+    def _design(self, n: int, ahead: int = 0) -> np.ndarray:
+        """Sobol rows start .. start + n - 1 (start = n_told + ahead) of the seed's scrambled
+        sequence, (n, d) unit."""
+        start = self.n_told + ahead
+        stop = start + n
         sobol = qmc.Sobol(d=self.d, scramble=True, seed=np.random.default_rng(self.seed))
         pts = sobol.random_base2(max(0, math.ceil(math.log2(stop))))
-        return pts[self.n_told:stop]
+        return pts[start:stop]
 
-    def _propose(self, n: int) -> np.ndarray:
-        if self.n_told < max(self.warmup, 2):
-            return self._sobol_x(n)
+    def _propose_pending(self, n: int, pending: np.ndarray) -> np.ndarray:
+        """qLogEI conditioned on the pending points (X_pending: their fantasised outcomes);
+        in the warm-up, the Sobol rows after theirs."""
+        return self._propose(n, pending)
+
+    def _propose(self, n: int, pending: np.ndarray | None = None) -> np.ndarray:
+        ahead = 0 if pending is None else len(pending)
+        if self.n_told + ahead < max(self.warmup, 2) or self.n_told < 2:
+            return self._sobol_x(n, ahead)
         if np.unique(self._y).size < 2:
             warnings.warn(f"bo: told values are all equal ({self._y[0]:g}); proposing Sobol "
                           "points until they differ", RuntimeWarning, stacklevel=3)
-            return self._sobol_x(n)
+            return self._sobol_x(n, ahead)
         import torch  # heavy; imported only once the model is needed
 
         try:
             with torch.random.fork_rng(devices=[]):
-                torch.manual_seed(self.seed + self.n_told)
-                u = self._optimise(n)
+                torch.manual_seed(self.seed + self.n_told + ahead)
+                u = self._optimise(n) if pending is None else self._optimise(n, pending)
         except Warning:  # a warning the caller turned into an error: respect that
             raise
         except Exception as exc:  # noqa: BLE001 -- any model failure must not end a campaign
             warnings.warn(f"bo: GP fit/acquisition failed ({type(exc).__name__}: {exc}); "
                           "proposing Sobol points instead", RuntimeWarning, stacklevel=3)
-            return self._sobol_x(n)
+            return self._sobol_x(n, ahead)
         if u.shape != (n, self.d) or not np.isfinite(u).all():
             warnings.warn("bo: acquisition optimisation returned invalid candidates; "
                           "proposing Sobol points instead", RuntimeWarning, stacklevel=3)
-            return self._sobol_x(n)
+            return self._sobol_x(n, ahead)
         return self._from_unit(u)
 
-    def _optimise(self, n: int) -> np.ndarray:
-        """Fit the GP on the told data and maximise qLogEI; (n, d) in the unit cube."""
+    def _optimise(self, n: int, pending: np.ndarray | None = None) -> np.ndarray:
+        """Fit the GP on the told data and maximise qLogEI given the pending points (m, d);
+        (n, d) in the unit cube."""
         import torch
         from botorch.acquisition.logei import qLogExpectedImprovement
         from botorch.fit import fit_gpytorch_mll
@@ -129,6 +142,7 @@ class BayesOpt(SearchStrategy):
         from gpytorch.priors import GammaPrior
 
         dtype = torch.float64
+        ahead = 0 if pending is None else len(pending)
         train_x = torch.tensor(self._to_unit(self._x), dtype=dtype)
         train_y = torch.tensor(self._y, dtype=dtype).unsqueeze(-1)
 
@@ -147,10 +161,12 @@ class BayesOpt(SearchStrategy):
                                  outcome_transform=Standardize(m=1))
         fit_gpytorch_mll(ExactMarginalLogLikelihood(model.likelihood, model))
         sampler = SobolQMCNormalSampler(sample_shape=torch.Size([self.mc_samples]),
-                                        seed=self.seed + self.n_told)
-        acqf = qLogExpectedImprovement(model, best_f=train_y.max(), sampler=sampler)
+                                        seed=self.seed + self.n_told + ahead)
+        x_pending = None if pending is None else torch.tensor(self._to_unit(pending), dtype=dtype)
+        acqf = qLogExpectedImprovement(model, best_f=train_y.max(), sampler=sampler,
+                                       X_pending=x_pending)
         box = torch.stack([torch.zeros(self.d, dtype=dtype), torch.ones(self.d, dtype=dtype)])
-        options = {"seed": self.seed + self.n_told}
+        options = {"seed": self.seed + self.n_told + ahead}
         if cat:
             box[1, cat] = torch.tensor([float(self.n_categories(i) - 1) for i in cat], dtype=dtype)
             combos = itertools.product(*(range(self.n_categories(i)) for i in cat))

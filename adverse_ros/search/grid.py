@@ -22,6 +22,7 @@ class GridSearch(SearchStrategy):
 
     name = "grid"
     OPTIONS = ("resolution",)
+    USES_VALUES = False
 
     def __init__(self, bounds: np.ndarray, seed: int = 0,
                  resolution: int | Sequence[int] = 5, categorical: Sequence[int] = ()) -> None:

@@ -17,6 +17,7 @@ class RandomSearch(SearchStrategy):
 
     name = "random"
     OPTIONS = ()
+    USES_VALUES = False
 
     def _propose(self, n: int) -> np.ndarray:
         rng = np.random.default_rng([self.seed, self.n_told])

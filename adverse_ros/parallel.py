@@ -1,0 +1,182 @@
+"""Episodes on a pool of workers, ROS-free: the jobs, their outcomes, the pool interface, the
+in-process pool, and the order rule that keeps parallel proposals deterministic.
+
+A worker owns one complete graph and runs one episode at a time. Where it runs (this
+process, a local process, a Ray actor: cli/workers.py) changes nothing here. The campaign
+process stays the only writer of the store and the bags: a remote worker's bag comes back
+as bytes and lands at its final path here.
+
+Order rule (``ProposalBook``). With ``lag`` N (the configured number of workers), attack
+proposal i is a function of the results of attacks 0 .. i - N and the points of attacks
+i - N + 1 .. i - 1 (pending: told to the search as in flight), whatever order episodes
+finish in. So the same seed and the same N give the same proposals, and a resumed campaign
+recomputes a missing proposal from the stored rows alone. N = 1 is the sequential search.
+Strategies that never look at values (random, grid) take every earlier point as pending
+and never wait.
+
+Failures (``Outcome.kind``): an incomplete bag is re-run (any worker); a lost worker (its
+process or one of its graph's nodes died) leaves the pool and its episode is re-run on
+another; an episode that cannot run ends the campaign. Each episode gets ``MAX_TRIES``.
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Protocol
+
+import numpy as np
+
+from .bags import PARTIAL
+from .completeness import IncompleteBag
+from .errors import AdverseError, EpisodeError
+
+MAX_TRIES = 3                 # runs of one episode before the campaign gives up
+OK, INCOMPLETE, LOST, FAILED = "ok", "incomplete", "lost", "failed"
+
+
+class WorkerLost(EpisodeError):
+    """The worker running an episode died (its process, or a node of its graph)."""
+
+
+@dataclass(frozen=True)
+class EpisodeJob:
+    """One episode to run. pattern: Pattern.to_dict(); region: a concrete region name;
+    metadata: what the bag's metadata record holds."""
+
+    name: str                          # bag stem: baseline, target_curve, attack_0003
+    role: str                          # baseline | target | attack
+    pattern: dict
+    region: str
+    command_override: int = 0
+    metadata: dict = field(default_factory=dict)
+    index: int | None = None           # attack index (None for references)
+    vector: tuple[float, ...] = ()     # the full search vector of an attack
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What came back for a job. bag: the bag's bytes from a remote worker (None: the
+    worker wrote it at its final path). kind: OK, INCOMPLETE, LOST or FAILED (error says
+    why)."""
+
+    job: EpisodeJob
+    worker: str
+    kind: str = OK
+    summary: dict | None = None
+    bag: bytes | None = None
+    error: str = ""
+
+
+class EpisodePool(Protocol):
+    """Workers that run jobs. ``size``: workers alive; ``busy``: jobs in flight."""
+
+    size: int
+    busy: int
+
+    def submit(self, job: EpisodeJob, bag_path: Path) -> None:
+        """Start ``job`` on an idle worker; its bag goes to ``bag_path`` (final name)."""
+
+    def wait(self) -> Outcome:
+        """Block until a job in flight finishes (or its worker dies) and return it."""
+
+
+def classify(exc: BaseException) -> tuple[str, str]:
+    """(kind, message) of an exception a worker raised while running an episode."""
+    if isinstance(exc, IncompleteBag):
+        return INCOMPLETE, str(exc)
+    if isinstance(exc, WorkerLost):
+        return LOST, str(exc)
+    if isinstance(exc, AdverseError):
+        return FAILED, str(exc) or type(exc).__name__
+    return FAILED, f"{type(exc).__name__}: {exc}"
+
+
+class InlinePool:
+    """One worker in this process: an EpisodeRunner (campaign.EpisodeRunner) run when the
+    campaign waits. A lost worker leaves the pool empty, which ends the campaign."""
+
+    def __init__(self, runner, name: str = "local:0"):
+        self.runner, self.name = runner, name
+        self.size, self._queue = 1, deque()
+
+    @property
+    def busy(self) -> int:
+        return len(self._queue)
+
+    def submit(self, job: EpisodeJob, bag_path: Path) -> None:
+        if self.size == 0 or self._queue:
+            raise EpisodeError("the in-process worker is not idle")
+        self._queue.append((job, Path(bag_path)))
+
+    def wait(self) -> Outcome:
+        from .patterns import Pattern
+
+        job, bag = self._queue.popleft()
+        try:
+            s = self.runner.run(Pattern.from_dict(job.pattern), bag, job.metadata,
+                                job.command_override, region=job.region)
+        except (KeyboardInterrupt, SystemExit):
+            raise
+        except BaseException as exc:  # noqa: B036 - every failure becomes an outcome
+            kind, message = classify(exc)
+            if kind == LOST:
+                self.size = 0
+            return Outcome(job, self.name, kind, error=message)
+        return Outcome(job, self.name, OK, summary=s)
+
+
+def land_bag(path: Path, data: bytes) -> Path:
+    """Write a bag's bytes to ``path`` atomically (``.partial``, fsync, rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(path.name + PARTIAL)
+    try:
+        with open(partial, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(partial, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            partial.unlink()
+        raise
+    return path
+
+
+class ProposalBook:
+    """Attack proposals in index order under the order rule (module docstring).
+
+    make_strategy: () -> a fresh SearchStrategy (same seed and options every call).
+    lag: the configured number of workers N >= 1; None for strategies that never look at
+    values. x / y: every attack's search vector (d,) and objective, by index.
+    """
+
+    def __init__(self, make_strategy: Callable, lag: int | None):
+        if lag is not None and lag < 1:
+            raise AdverseError(f"lag must be >= 1 or None, got {lag}")
+        self.make_strategy, self.lag = make_strategy, lag
+        self.x: dict[int, np.ndarray] = {}
+        self.y: dict[int, float] = {}
+
+    def ready(self, index: int) -> bool:
+        """Whether proposal ``index`` can be made now: the results it uses are in."""
+        if any(j not in self.x for j in range(index)):
+            return False
+        return self.lag is None or all(j in self.y for j in range(index - self.lag + 1))
+
+    def propose(self, index: int) -> np.ndarray:
+        """Proposal ``index`` (d,), from results 0 .. index - lag and the points after."""
+        if not self.ready(index):
+            raise AdverseError(f"proposal {index} is not ready (results missing)")
+        told = 0 if self.lag is None else max(0, index - self.lag + 1)
+        strategy = self.make_strategy()
+        if told:
+            strategy.tell(np.array([self.x[j] for j in range(told)]),
+                          np.array([self.y[j] for j in range(told)]))
+        pending = [self.x[j] for j in range(told, index)]
+        x = strategy.ask(1, pending=np.array(pending) if pending else None)[0]
+        self.x[index] = x
+        return x

@@ -1,0 +1,182 @@
+"""Campaigns on a pool of workers, without a simulator: the order rule (same seed and N, same
+proposals, whatever order episodes finish in), resume after a kill, incomplete bags re-run
+and never stored, lost workers, stop_on_success."""
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import adverse_ros.campaign as campaign_mod
+from adverse_ros import contract as ct
+from adverse_ros.bags import read_episode
+from adverse_ros.campaign import AttackConfig, Campaign
+from adverse_ros.completeness import IncompleteBag, check_complete, shortfall
+from adverse_ros.errors import EpisodeError
+from adverse_ros.patterns import Pattern
+from adverse_ros.parallel import (FAILED, INCOMPLETE, LOST, EpisodeJob, InlinePool, ProposalBook,
+                                  WorkerLost, land_bag)
+from fake_episodes import FRAMES, FakePool, FakeRunner, write_episode
+
+
+@pytest.fixture
+def fast_bo(monkeypatch):
+    """BO with few restarts and a short (still exact, still seeded) fit."""
+    import botorch.fit
+    fast, fit = campaign_mod.make_strategy, botorch.fit.fit_gpytorch_mll
+    monkeypatch.setattr(campaign_mod, "make_strategy", lambda *a, **k: fast(
+        *a, **k, **({"num_restarts": 2, "raw_samples": 16, "mc_samples": 16}
+                    if a[0] == "bo" else {})))
+    monkeypatch.setattr(botorch.fit, "fit_gpytorch_mll",
+                        lambda mll: fit(mll, optimizer_kwargs={"options": {"maxiter": 15}}))
+
+
+BO = AttackConfig(scenario="right_turn", optimizer="bo", warmup=2, budget=6, seed=3)
+
+
+def rows(folder, cfg=BO):
+    c = Campaign(cfg, folder, FakeRunner())
+    return [(r.index, r.region, r.parameters) for r in c.store.attacks()]
+
+
+def run(cfg, folder, pool, workers=None, **kw):
+    lines = []
+    out = Campaign(cfg, folder, pool=pool, workers=workers, log=lines.append).run(
+        progress=False, **kw)
+    return out, lines
+
+
+def test_proposals_depend_on_the_seed_and_n_not_on_the_finishing_order(tmp_path, fast_bo):
+    cfg = replace(BO, budget=4)
+    for order in (0, 1):
+        run(cfg, tmp_path / f"n2-{order}", FakePool(2, seed=order))
+    two = rows(tmp_path / "n2-0", cfg)
+    assert [i for i, _, _ in two] == list(range(4))
+    assert rows(tmp_path / "n2-1", cfg) == two
+    run(cfg, tmp_path / "n1", FakePool(1))
+    Campaign(cfg, tmp_path / "seq", FakeRunner()).run(progress=False)
+    one = rows(tmp_path / "n1", cfg)
+    assert one == rows(tmp_path / "seq", cfg)       # N = 1 is the sequential search
+    assert one[:2] == two[:2]                        # the warm-up: the same Sobol rows
+    assert one[3:] != two[3:]                        # then BO, conditioned on pending points
+
+
+def test_random_and_grid_proposals_are_the_same_for_any_number_of_workers(tmp_path):
+    for optimizer in ("random", "grid"):
+        cfg = AttackConfig(optimizer=optimizer, budget=5, grid_resolution=2, seed=5)
+        run(cfg, tmp_path / f"{optimizer}-1", FakePool(1))
+        run(cfg, tmp_path / f"{optimizer}-3", FakePool(3, seed=9))
+        assert rows(tmp_path / f"{optimizer}-1", cfg) == rows(tmp_path / f"{optimizer}-3", cfg)
+
+
+class KilledPool(FakePool):
+    """Dies (KeyboardInterrupt, as a kill -9 of the campaign would) at its k-th wait."""
+
+    def __init__(self, n, k, **kw):
+        super().__init__(n, **kw)
+        self.k = k
+
+    def wait(self):
+        self.k -= 1
+        if self.k == 0:
+            raise KeyboardInterrupt
+        return super().wait()
+
+
+def test_a_killed_parallel_campaign_resumes_with_nothing_lost_or_duplicated(tmp_path, fast_bo):
+    run(BO, tmp_path / "whole", FakePool(2, seed=1))
+    with pytest.raises(KeyboardInterrupt):
+        run(BO, tmp_path / "cut", KilledPool(2, k=6, seed=0))    # baseline + 4 attacks stored
+    cut = [i for i, _, _ in rows(tmp_path / "cut")]
+    assert cut == [0, 1, 2, 4]                         # out of order: a gap to fill
+    summary, _ = run(BO, tmp_path / "cut", FakePool(2, seed=7))
+    assert rows(tmp_path / "cut") == rows(tmp_path / "whole")
+    assert summary["attacks"] == 6
+    bags = sorted(p.name for p in (tmp_path / "cut" / "bags").iterdir())
+    assert bags == sorted(["baseline.mcap"] + [f"attack_{i:04d}.mcap" for i in range(6)])
+
+
+def test_an_incomplete_bag_is_rerun_and_scored_only_when_complete(tmp_path):
+    cfg = AttackConfig(optimizer="random", budget=3)
+    summary, lines = run(cfg, tmp_path / "a", FakePool(2, faults={"attack_0001": [INCOMPLETE]}))
+    assert summary["attacks"] == 3
+    assert any("attack_0001: attack_0001: bag incomplete (/ego/control 29 of 30)" in x
+               for x in lines), lines
+    assert read_episode(tmp_path / "a" / "bags" / "attack_0001.mcap").counts[ct.CONTROL] == FRAMES
+
+
+def test_a_bag_incomplete_on_every_try_ends_the_campaign_without_a_row(tmp_path):
+    cfg = AttackConfig(optimizer="random", budget=3)
+    with pytest.raises(EpisodeError, match=r"attack_0001 gave up after 3 tries, no row stored; "
+                                           r"last: attack_0001: bag incomplete"):
+        run(cfg, tmp_path / "a", FakePool(1, faults={"attack_0001": [INCOMPLETE] * 3}))
+    c = Campaign(cfg, tmp_path / "a", FakeRunner())
+    assert [r.index for r in c.store.attacks()] == [0]
+    assert not (tmp_path / "a" / "bags" / "attack_0001.mcap").exists()
+    assert not list((tmp_path / "a" / "bags").glob("*.partial"))
+
+
+def test_a_lost_worker_episode_reruns_elsewhere_and_the_last_one_ends_the_campaign(tmp_path):
+    cfg = AttackConfig(optimizer="random", budget=4)
+    pool = FakePool(2, faults={"attack_0002": [LOST]})
+    summary, lines = run(cfg, tmp_path / "two", pool, workers=2)
+    assert summary["attacks"] == 4 and pool.size == 1
+    assert pool.started.count("attack_0002") == 2
+    assert any("running it on another worker, try 2 of 3" in x for x in lines)
+    with pytest.raises(EpisodeError, match="world node exited with code -9 .*no episode worker "
+                                           "left: rerun the same command to resume"):
+        run(cfg, tmp_path / "one", FakePool(1, faults={"attack_0001": [LOST]}))
+    run(cfg, tmp_path / "one", FakePool(1))
+    assert rows(tmp_path / "one", cfg) == rows(tmp_path / "two", cfg)
+
+
+def test_stop_on_success_starts_nothing_new_and_stores_what_was_in_flight(tmp_path):
+    cfg = AttackConfig(optimizer="random", budget=20)
+    pool = FakePool(3, seed=2, success={4: "collision"})
+    summary, _ = run(cfg, tmp_path / "s", pool, stop_on_success=True)
+    stored = [i for i, _, _ in rows(tmp_path / "s", cfg)]
+    assert 4 in stored and summary["successes"] == 1 and len(stored) < 20
+    assert sorted(pool.started[1:]) == sorted(f"attack_{i:04d}" for i in stored)   # none lost
+    assert max(stored) <= 4 + 3                      # at most a pool's worth after the success
+
+
+def test_proposal_book_waits_for_the_results_it_uses():
+    from adverse_ros.search import make_strategy
+    book = ProposalBook(lambda: make_strategy("random", np.array([[0.0, 1.0]])), lag=2)
+    book.x[0] = book.propose(0)
+    assert book.ready(1) and not book.ready(2)       # 2 needs the result of 0
+    book.propose(1)
+    book.y[0] = 0.5
+    assert book.ready(2) and not book.ready(3)
+    with pytest.raises(Exception, match="not ready"):
+        book.propose(3)
+
+
+def test_completeness_names_each_short_topic(tmp_path):
+    full = {**{t: 5 for t in ct.PER_FRAME_TOPICS}, ct.SUMMARY: 1}
+    assert shortfall(full, 5) == {}
+    with pytest.raises(IncompleteBag, match=r"ep: bag incomplete \(/ego/odom 4 of 5, "
+                                            r"/ego/episode_summary 0 of 1\)"):
+        check_complete({**full, ct.ODOM: 4, ct.SUMMARY: 0}, 5, "ep")
+    bag = write_episode(tmp_path / "b.mcap", np.zeros(4), drop=frozenset({(ct.IMAGE, 2)}))
+    assert shortfall(read_episode(bag).counts, 4) == {ct.IMAGE: 3}
+
+
+def test_land_bag_is_atomic_and_the_inline_pool_classifies_failures(tmp_path):
+    path = land_bag(tmp_path / "x" / "a.mcap", b"data")
+    assert path.read_bytes() == b"data" and not list((tmp_path / "x").glob("*.partial"))
+
+    class Failing:
+        def __init__(self, exc):
+            self.exc = exc
+
+        def run(self, *a, **k):
+            raise self.exc
+
+    job = EpisodeJob("attack_0000", "attack", Pattern.empty().to_dict(), "curve")
+    for exc, kind in ((IncompleteBag("short"), INCOMPLETE), (WorkerLost("driver died"), LOST),
+                      (EpisodeError("world rejected the goal"), FAILED), (ValueError("x"), FAILED)):
+        pool = InlinePool(Failing(exc))
+        pool.submit(job, tmp_path / "a.mcap")
+        out = pool.wait()
+        assert (out.kind, pool.size) == (kind, 0 if kind == LOST else 1)
+        assert str(exc) in out.error
