@@ -1,0 +1,147 @@
+"""The study folder: manifest checks, claims, the worker loop, resume after a kill, and the
+transfer re-runs, with a fake episode runner that writes real bags (no ROS graph)."""
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import fake_episodes  # noqa: E402
+from fake_episodes import FRAMES, IN_VIEW, write_episode  # noqa: E402
+
+from adverse_ros.bags import EpisodeWriter  # noqa: E402
+from adverse_ros.errors import ConfigError  # noqa: E402
+from adverse_ros.store import CampaignStore  # noqa: E402
+from adverse_ros.study import Study, paper_plan  # noqa: E402
+from adverse_ros.study import manifest as manifest_mod  # noqa: E402
+
+DRIVERS = ("expert", "cil")
+SECTIONS = ("table4", "fig9", "transfer")
+
+
+class _Writer(EpisodeWriter):
+    """fake_episodes' bags with the metadata the recorder would store (rerun reads it)."""
+
+    metadata_of_next: dict = {}
+
+    def __init__(self, path, metadata=None, **kw):
+        super().__init__(path, {**(metadata or {}), **self.metadata_of_next}, **kw)
+
+
+@pytest.fixture(autouse=True)
+def _bags_with_metadata(monkeypatch):
+    monkeypatch.setattr(fake_episodes, "EpisodeWriter", _Writer)
+
+
+class FakeRunner:
+    """Writes a real bag per episode; the class follows the pattern's first parameter and
+    the driver (so transfers differ from their sources). kill_after: raise
+    KeyboardInterrupt before that many episodes more (a kill mid-study)."""
+
+    def __init__(self, kill_after=None):
+        self.kill_after, self.cfg, self.episodes = kill_after, None, 0
+
+    def bind(self, cfg):
+        self.cfg = cfg
+        return self
+
+    def run(self, pattern, bag_path, metadata, command_override=0, region=None):
+        if self.kill_after is not None and self.episodes == self.kill_after:
+            raise KeyboardInterrupt
+        self.episodes += 1
+        p = np.asarray(pattern.parameters, float)
+        steer = np.zeros(FRAMES)
+        if len(p):
+            steer[list(IN_VIEW)] = p[0] / 200.0
+        bag_path.parent.mkdir(parents=True, exist_ok=True)
+        _Writer.metadata_of_next = metadata
+        write_episode(bag_path, steer)
+        threshold = 100.0 if self.cfg.driver == "expert" else 150.0
+        hit = len(p) and p[0] > threshold
+        return {"infraction_class": "collision" if hit else "safe",
+                "termination": "collision" if hit else "goal", "frames": FRAMES,
+                "max_opposite_lane": 0.0, "max_offroad": 0.0, "collision_intensity": 0.0,
+                "exit_arm": "", "route_exit_arm": "", "wall_s": 0.01}
+
+
+def _study(folder, scale=0.02):
+    meta = {"study": "paper", "scale": scale, "drivers": list(DRIVERS), "sections": list(SECTIONS)}
+    return Study.open(folder, paper_plan(scale, DRIVERS, SECTIONS), meta)
+
+
+def _run_all(study, runner):
+    for driver in DRIVERS:
+        study.work(driver, runner.bind, log=lambda _: None)
+
+
+def _rows(study):
+    out = {}
+    for spec in study.specs:
+        with CampaignStore(study.folder(spec) / "campaign.sqlite") as store:
+            out[spec.name] = [(r.role, r.index, r.parameters, r.infraction_class)
+                              for r in store.episodes()]
+    return out
+
+
+def test_a_killed_study_resumes_to_what_an_uninterrupted_one_holds(tmp_path):
+    whole = _study(tmp_path / "whole")
+    _run_all(whole, FakeRunner())
+    assert not whole.pending()
+    done, planned = whole.progress()
+    assert done == planned > 0
+
+    cut = _study(tmp_path / "cut")
+    with pytest.raises(KeyboardInterrupt):
+        _run_all(cut, FakeRunner(kill_after=7))
+    partial = _study(tmp_path / "cut")
+    assert 0 < partial.progress()[0] < planned and partial.pending()
+    _run_all(partial, FakeRunner(kill_after=3 * planned))
+    assert _rows(partial) == _rows(whole)                  # nothing lost, nothing twice
+    for spec in partial.specs:
+        folder = partial.folder(spec)
+        with CampaignStore(folder / "campaign.sqlite") as store:
+            bags = {p.name for p in (folder / "bags").glob("*.mcap")}
+            assert bags == {Path(r.bag_path).name for r in store.episodes()}
+            assert not list(folder.rglob("*.partial"))
+
+
+def test_transfers_rerun_the_top_attacks_against_the_other_driver(tmp_path):
+    study = _study(tmp_path)
+    _run_all(study, FakeRunner())
+    transfers = [s for s in study.specs if s.is_transfer]
+    assert transfers and all(s.driver == "cil" for s in transfers)   # expert -> cil only
+    for spec in transfers:
+        with CampaignStore(study.folder(spec) / "campaign.sqlite") as store:
+            rows = store.attacks()
+            assert store.baseline() is not None
+            sources = [CampaignStore(study.folder(study.by_name[n]) / "campaign.sqlite")
+                       for n in spec.sources]
+            assert len(rows) == sum(min(spec.top_k, s.n_attacks) for s in sources)
+            # the fake cil needs position > 150 where the expert needed > 100
+            for r in rows:
+                assert r.infraction_class == ("collision" if r.parameters[0] > 150 else "safe")
+
+
+def test_reopening_with_other_arguments_or_weights_is_refused(tmp_path, monkeypatch):
+    _study(tmp_path)
+    with pytest.raises(ConfigError, match="scale"):
+        _study(tmp_path, scale=0.5)
+    monkeypatch.setattr(manifest_mod, "weights_digest", lambda d: "another" if d == "cil" else None)
+    with pytest.raises(ConfigError, match="weights/cil.pt changed"):
+        _study(tmp_path)
+
+
+def test_a_claim_is_exclusive_and_workers_skip_claimed_specs(tmp_path):
+    study = _study(tmp_path)
+    spec = study.pending("expert")[0]
+    with study.claim(spec) as first:
+        with study.claim(spec) as second:
+            assert first and not second
+        study.work("expert", FakeRunner().bind, log=lambda _: None)
+        assert study.pending("expert") == [spec]            # the claimed one is left
+    waiting = [s for s in study.specs if spec.name in s.sources]
+    transfers = [s for s in study.specs if s.is_transfer]
+    assert len(waiting) == 1
+    assert study.work("cil", FakeRunner().bind, log=lambda _: None) == len(transfers) - 1
+    assert study.pending("cil") == waiting                # its transfer waits for it
