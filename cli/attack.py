@@ -9,8 +9,7 @@ from adverse_ros.objectives import OBJECTIVES
 from adverse_ros.patterns import FAMILIES
 from adverse_ros.world.regions import ANY, PATCH_RANGE_M, REGIONS_BY_KIND
 from adverse_ros.world.scenarios import ATTACK_SCENARIOS, DECAL_SIZE_M
-from cli.common import (choice, episode_args, foxglove_arg, number, ros_session,
-                        start_foxglove, start_graph)
+from cli.common import UsageError, choice, episode_args, foxglove_arg, number, positive_int
 
 NAME, HELP = "attack", "search for a physical attack (resumable)"
 
@@ -35,16 +34,32 @@ def add_arguments(a) -> None:
     a.add_argument("--hijack-command", type=choice("hijack command", tuple(HIJACK_COMMANDS)),
                    default="left")
     a.add_argument("--out", default=None, help="campaign folder (default runs/<scenario>-...)")
+    a.add_argument("--workers", type=positive_int("workers"), default=None,
+                   help="episode workers, each a complete graph on its own ROS domain (default "
+                        "1, in this process; with --ray: one per cluster CPU). The same seed "
+                        "and the same number give the same proposals")
+    a.add_argument("--ray", metavar="ADDRESS", default=None,
+                   help="run the workers as Ray actors on the cluster at ADDRESS ('auto', or "
+                        "host:port of a head started with `ray start --head`)")
+    a.add_argument("--stop-on-success", action="store_true",
+                   help="stop at the first successful attack (episodes in flight are kept)")
     foxglove_arg(a)
 
 
 def run(args) -> int:
-    from adverse_ros.campaign import AttackConfig, summary_table, trace_from_bag
+    from adverse_ros.campaign import AttackConfig, Campaign, summary_table, trace_from_bag
+    from adverse_ros.drivers.registry import EXTERNAL
     from adverse_ros.reports import attack_view, build_report, trajectories
     from adverse_ros.store import CampaignStore
     from adverse_ros.world.towns import load_town
-    from cli.launcher import Graph
-    from nodes.attacker_node import AttackerNode
+    from cli.workers import WorkerSpec, open_pool
+
+    parallel = args.ray is not None or (args.workers or 1) > 1
+    if parallel and args.driver == EXTERNAL:
+        raise UsageError("--workers > 1 and --ray start a driver in every graph; "
+                         "an external driver joins one graph: use --workers 1")
+    if parallel and args.foxglove is not None:
+        raise UsageError("--foxglove shows one graph: use it with --workers 1")
 
     cfg = AttackConfig(scenario=args.scenario, town=args.town, weather=args.weather,
                        driver=args.driver, pattern_family=args.pattern_family,
@@ -56,14 +71,17 @@ def run(args) -> int:
     region = args.region or cfg.regions[0]
     out = args.out or f"runs/{args.town}-{args.scenario}-{region}-{args.driver}-" \
                       f"{args.pattern_family}-{args.objective}-{args.optimizer}-s{args.seed}"
-    with Graph(verbose=args.verbose) as graph:
-        print(f"graph on ROS_DOMAIN_ID={graph.domain}; campaign folder {out} "
-              f"(rerun the same command to resume)", file=sys.stderr)
-        start_graph(graph, args.town, args.driver, args.driver_timeout, injector=True)
-        start_foxglove(graph, args.foxglove)
-        with ros_session(graph, lambda: AttackerNode(cfg, out)) as node:
-            summary = node.run_campaign(guard=graph.check)
+    spec = WorkerSpec(cfg, args.driver_timeout, args.verbose, args.foxglove)
+    print(f"campaign folder {out} (rerun the same command to resume)", file=sys.stderr)
+    with open_pool(spec, args.workers or (None if args.ray else 1), args.ray) as pool:
+        for name, pids in pool.pids.items():
+            print(f"worker {name}: " + ", ".join(f"{k} pid {v}" for k, v in pids.items()),
+                  file=sys.stderr, flush=True)
+        summary = Campaign(cfg, out, pool=pool, workers=args.workers or pool.size).run(
+            stop_on_success=args.stop_on_success)
     print(summary_table(summary))
+    print("episodes by worker: " + ", ".join(f"{k or '?'} {v}"
+                                             for k, v in summary["workers"].items()))
     store = CampaignStore(f"{out}/campaign.sqlite")
     best = _shown(store)
     base = None if best is None else store.baseline(best.region)

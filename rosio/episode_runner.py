@@ -16,10 +16,13 @@ from rosio.recorder import Recorder
 class RosEpisodeRunner:
     """Paints through the injector, runs the world's action, records every topic."""
 
-    def __init__(self, node: Node, cfg: AttackConfig, guard=None):
-        self.cfg = cfg
+    def __init__(self, node: Node, cfg: AttackConfig, guard=None, settle_s: float = 5.0,
+                 recorder=Recorder):
+        """settle_s: [s] how long a bag may wait for its last frames before it counts as
+        incomplete (IncompleteBag: discarded, the campaign re-runs the episode)."""
+        self.cfg, self.settle_s = cfg, settle_s
         self.client = EpisodeClient(node, guard)
-        self.recorder = Recorder(node)
+        self.recorder = recorder(node)
         self.client.wait_ready(timeout_s=90.0, injector=True)
 
     def run(self, pattern, bag_path, metadata, command_override=0, region=None) -> dict:
@@ -35,7 +38,7 @@ class RosEpisodeRunner:
             t2 = time.perf_counter()
             if s["termination"] in ("driver_timeout", "aborted"):
                 raise AdverseError(f"episode ended with {s['termination']}: {s['message']}")
-            self.recorder.finish(s["frames"])
+            self.recorder.finish(s["frames"], self.settle_s)
             # [s] where an episode's wall time goes; bench/campaign.py reports it
             self.timing = {"paint": t1 - t0, "episode": t2 - t1,
                            "finalize": time.perf_counter() - t2, "world": s["wall_s"]}

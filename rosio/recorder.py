@@ -1,10 +1,11 @@
-"""Recorder: subscribes to every topic of the graph as raw CDR and writes one episode bag."""
+"""Recorder: subscribes to every topic of the graph as raw CDR and writes one episode bag;
+a bag short of the frames the summary promises is never kept (adverse_ros/completeness.py)."""
 from __future__ import annotations
 
 import time
 
 from adverse_ros.bags import EpisodeWriter
-from adverse_ros.contract import PER_FRAME_TOPICS, SUMMARY
+from adverse_ros.completeness import IncompleteBag, check_complete, shortfall
 from rosio.lifecycle import node_executor
 from rosio.topics import RECORDED, msgtype
 
@@ -31,16 +32,18 @@ class Recorder:
 
     def finish(self, frames: int, settle_s: float = 5.0) -> None:
         """Wait until every per-frame topic holds ``frames`` messages and the summary came in
-        (topics arrive independently), then close. Bounded: closes after settle_s anyway."""
+        (topics arrive independently), then close. Bounded: a bag still short of frames
+        after settle_s is removed and IncompleteBag raised, naming each short topic."""
         deadline = time.monotonic() + settle_s
-        while not self._complete(frames) and time.monotonic() < deadline:
+        while shortfall(self.writer.counts, frames) and time.monotonic() < deadline:
             self.executor.spin_once(timeout_sec=0.02)
         writer, self.writer = self.writer, None
+        try:
+            check_complete(writer.counts, frames, writer.path.stem)
+        except IncompleteBag:
+            writer.abort()
+            raise
         writer.close()
-
-    def _complete(self, frames: int) -> bool:
-        c = self.writer.counts
-        return c.get(SUMMARY, 0) >= 1 and all(c.get(t, 0) >= frames for t in PER_FRAME_TOPICS)
 
     def abort(self) -> None:
         if self.writer is not None:
