@@ -3,11 +3,14 @@
 The parent process plans the study (adverse_ros/study), keeps up to --workers worker
 processes running, shows one progress bar over every attack episode, and writes the
 results when all campaigns are complete. A worker is this command again with --worker
-DRIVER: one graph (world, that driver, pattern injector) that claims and runs that driver's
-campaigns one after another until none is left to claim. Campaigns, not episodes, run in
-parallel, so each campaign is the same whatever --workers is. Workers die with the parent
-(parent-death signal); kill the study at any moment and run the same command again: every
-campaign continues where it stopped.
+DRIVER: one graph (cli/workers.py EpisodeWorker: world, that driver, pattern injector) that
+claims and runs that driver's campaigns one after another until none is left to claim.
+Campaigns, not episodes, run in parallel (attack --workers parallelises one campaign's
+episodes instead): a study has dozens of campaigns, so this keeps every graph busy without
+a barrier, and each campaign is the same whatever --workers is (a sequential BO). Workers
+die with the parent (parent-death signal); kill the study at any moment and run the same
+command again: every campaign continues where it stopped. A worker that fails is started
+again (its campaign resumes), up to MAX_FAILURES times per run.
 """
 from __future__ import annotations
 
@@ -30,6 +33,7 @@ NAME, HELP = "study", "reproduce the paper table by table (resumable, parallel w
 STUDIES = ("paper",)
 POLL_S = 2.0                    # [s] how often the parent checks workers and progress
 STOP_S = 30.0                   # [s] a worker gets to stop its graph before it is killed
+MAX_FAILURES = 3                # failed workers a run tolerates (each one's campaign resumes)
 
 
 def _list_of(kind: str, check):
@@ -133,14 +137,18 @@ def _schedule(study, args) -> None:
     done, total = study.progress()
     finished = {s.name for s in study.specs if study.complete(s)}
     bar = tqdm(total=total, initial=done, unit="ep", desc="study", dynamic_ncols=True)
-    started = 0
+    started = failures = 0
     try:
         while True:
             for w in [w for w in workers if w[1].poll() is not None]:
                 workers.remove(w)
                 if w[1].returncode != 0:
-                    raise RuntimeError(f"worker ({w[0]}) exited with {w[1].returncode}: "
-                                       f"{_last_line(w[2])} (log {w[2]})")
+                    failures += 1
+                    line = (f"worker ({w[0]}) exited with {w[1].returncode}: "
+                            f"{_last_line(w[2])} (log {w[2]})")
+                    if failures > MAX_FAILURES:
+                        raise RuntimeError(line)
+                    bar.write(f"{line}; starting another ({failures} of {MAX_FAILURES})")
             pending = study.pending()
             if not pending and not workers:
                 break
@@ -195,28 +203,23 @@ def _last_line(log: Path) -> str:
 
 # ----------------------------------------------------------------------------- worker
 def _work(study, args) -> int:
-    """One graph for args.worker's driver; run every campaign of it that can be claimed."""
-    import rclpy
-
-    from cli.common import ros_session, start_graph
-    from cli.launcher import Graph
-    from rosio.episode_runner import RosEpisodeRunner
+    """One graph for args.worker's driver (cli/workers.py EpisodeWorker); run every campaign
+    of that driver that can be claimed, the runner re-pointed at each campaign's config."""
+    from cli.workers import EpisodeWorker, WorkerSpec
 
     driver = args.worker
     ready = [s for s in study.pending(driver) if study.ready(s)]
     if not ready:
         return 0
-    first = ready[0].config
-    with Graph(verbose=args.verbose) as graph:
-        print(f"worker {driver} on ROS_DOMAIN_ID={graph.domain}", flush=True)
-        start_graph(graph, first.town, driver, args.driver_timeout, injector=True)
-        with ros_session(graph, lambda: rclpy.create_node("study_worker")) as node:
-            runner = RosEpisodeRunner(node, first, guard=graph.check)
+    worker = EpisodeWorker(WorkerSpec(ready[0].config, args.driver_timeout, args.verbose),
+                           name=f"study:{driver}:{os.getpid()}")
+    try:
+        def runner_for(cfg):
+            worker.runner.cfg = cfg
+            return worker
 
-            def runner_for(cfg):
-                runner.cfg = cfg
-                return runner
-
-            ran = study.work(driver, runner_for, log=lambda line: print(line, flush=True))
+        ran = study.work(driver, runner_for, log=lambda line: print(line, flush=True))
+    finally:
+        worker.close()
     print(f"worker {driver}: ran {ran} campaign(s)", flush=True)
     return 0
