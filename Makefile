@@ -70,7 +70,7 @@ train: install
 	$(TRAIN)
 
 train-rl: install
-	nice -n 15 $(PY) -m adverse_ros.learning.rl $(RL_ARGS)
+	nice -n 10 $(PY) -m adverse_ros.learning.rl $(RL_ARGS)
 
 bench: install
 	@shopt -s nullglob; for f in bench/*.py; do echo "== $$f"; $(PY) "$$f"; done

@@ -42,10 +42,13 @@ class DriverNode(Node):
             # The route first: rclpy runs ready callbacks in subscription order. Only a
             # ground-truth driver reads it (parsing ~600 poses costs ~30 ms an episode).
             self.create_subscription(Path, ct.ROUTE, self._on_route, qos.LATCHED)
-        self.create_subscription(Image, ct.IMAGE, lambda m: self._part(m, "image"), qos.LOCKSTEP)
+        # The image last: the world sends frame 0 once it sees an image reader, and readers are
+        # announced in creation order, so odometry and command (volatile) are matched by then.
+        # Image first lost frame 0's odometry under load: a frame_0 driver_timeout.
         self.create_subscription(Odometry, ct.ODOM, lambda m: self._part(m, "odom"), qos.STATE)
         self.create_subscription(RouteCommand, ct.ROUTE_COMMAND, lambda m: self._part(m, "command"),
                                  qos.STATE)
+        self.create_subscription(Image, ct.IMAGE, lambda m: self._part(m, "image"), qos.LOCKSTEP)
         self.get_logger().info(f"driver ready: {self.driver.name}")
 
     def _on_route(self, msg: Path):

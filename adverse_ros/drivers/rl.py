@@ -142,6 +142,10 @@ class RLDriver(Driver):
         self.actor, self.meta = load_actor(weights or WEIGHTS_FILE)
         if num_threads is not None:
             torch.set_num_threads(num_threads)
+        # The first forward pays torch's one-off set-up; pay it here, before a node subscribes
+        # and the world starts frame 0's clock on this driver.
+        self.act(Observation(np.zeros((2 * RL_IMAGE_H, 2 * RL_IMAGE_W, 3), np.uint8), 0.0,
+                             LANE_FOLLOW))
 
     @torch.inference_mode()
     def act(self, obs: Observation) -> Control:

@@ -138,7 +138,8 @@ class DrivingEnv(gymnasium.Env):
         impact = frame.infractions.collision_intensity / self.cfg.world.vehicle.mass_kg
         terms = step_reward(self.cfg.reward, prev.distance_to_goal_m - frame.distance_to_goal_m,
                             st.speed_mps, float(self._target[self._route_idx]), lane_offset,
-                            frame.infractions, impact, frame.termination)
+                            frame.infractions, impact, frame.termination,
+                            1.0 / self.cfg.world.control_hz)
         reward = float(sum(terms.values()))
         self.episode_return += reward
         terminated = frame.termination in ("goal", "collision", "off_route")

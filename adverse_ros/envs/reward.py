@@ -1,8 +1,9 @@
 """The dense driving reward, in the spirit of CARLA's RL baseline (Dosovitskiy et al. 2017).
 
-Per step (one 10 Hz control period), with every weight in RewardConfig:
+Per step (one 10 Hz control period of dt seconds), with every weight in RewardConfig:
 
-    r =   progress_per_m       * (metres of route progress in this step)
+    r =   progress_per_m       * min(metres of route progress in this step,
+                                     progress_cap * target speed * dt)
         - speed_error_per_mps  * |speed - target speed| [m/s]
         - lane_offset_per_m    * distance from the lane centre line [m]
         - opposite_lane        * fraction of the footprint in the opposite lane
@@ -12,7 +13,11 @@ Per step (one 10 Hz control period), with every weight in RewardConfig:
 
 CARLA's baseline scores the change in distance to goal, speed, collision damage and the
 sidewalk / opposite-lane fractions; here the speed term is an error to a target speed, so the
-agent is not paid for speeding into curves. The target speed is the expert's rule: a cruise
+agent is not paid for speeding into curves. Progress is paid only up to the distance the target
+speed covers in one step: uncapped, 1 m/s over the target earned 0.1 progress per step and
+cost 0.05 in speed error, so speeding paid, and a first PPO run learned to drive 1.7x faster
+until it crashed. Capped, the step reward peaks at the target speed: above it progress pays no
+more and the speed error grows; below it both lose. The target speed is the expert's rule: a cruise
 speed, lowered to sqrt(lateral_accel / curvature) in curves, and ramped down before them at
 a comfortable deceleration. The lane-offset term is our addition: without it nothing scores
 the drift from the lane centre until a wheel is already over a line.
@@ -32,7 +37,8 @@ from ..world.metrics import Infractions
 @dataclass(frozen=True)
 class RewardConfig:
     progress_per_m: float = 1.0         # per m of route progress
-    speed_error_per_mps: float = 0.05   # per m/s of |speed - target|
+    progress_cap: float = 1.0           # progress paid up to this x target speed x dt [m]
+    speed_error_per_mps: float = 0.1    # per m/s of |speed - target|
     lane_offset_per_m: float = 0.1      # per m from the lane centre
     opposite_lane: float = 2.0          # per step at a footprint fully in the opposite lane
     offroad: float = 2.0                # per step at a footprint fully off the road
@@ -49,7 +55,7 @@ class RewardConfig:
             value = getattr(self, f.name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ConfigError(f"reward {f.name}={value} must be finite and >= 0")
-        for name in ("cruise_mps", "lateral_accel_mps2", "decel_mps2"):
+        for name in ("cruise_mps", "lateral_accel_mps2", "decel_mps2", "progress_cap"):
             if getattr(self, name) <= 0.0:
                 raise ConfigError(f"reward {name}={getattr(self, name)} must be > 0")
 
@@ -66,10 +72,12 @@ def target_speed_profile(route: Polyline, cfg: RewardConfig) -> np.ndarray:
 
 def step_reward(cfg: RewardConfig, progress_m: float, speed_mps: float, target_mps: float,
                 lane_offset_m: float, infractions: Infractions, impact_speed_mps: float,
-                termination: str) -> dict[str, float]:
-    """The reward terms of one step (signed; their sum is the reward)."""
+                termination: str, dt_s: float) -> dict[str, float]:
+    """The reward terms of one step of dt_s seconds (signed; their sum is the reward).
+    Negative progress (backwards) is never capped."""
+    paid_m = min(progress_m, cfg.progress_cap * target_mps * dt_s)
     terms = {
-        "progress": cfg.progress_per_m * progress_m,
+        "progress": cfg.progress_per_m * paid_m,
         "speed": -cfg.speed_error_per_mps * abs(speed_mps - target_mps),
         "lane_offset": -cfg.lane_offset_per_m * lane_offset_m,
         "opposite_lane": -cfg.opposite_lane * infractions.opposite_lane,

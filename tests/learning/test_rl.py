@@ -1,11 +1,14 @@
 """RL training pieces: the exported actor equals the SB3 policy, cloning learns, PPO resumes
-from its checkpoint, and the budget and log survive a restart."""
+from its checkpoint with the current config, snapshots are scored and the best ships (the
+cloned policy on a tie), and the budget and log survive a restart."""
 import json
 import time
+from dataclasses import replace
 
 import numpy as np
 import pytest
 import torch
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from adverse_ros.drivers.rl import load_actor, observation_tensors
@@ -13,7 +16,9 @@ from adverse_ros.envs.driving import make_env
 from adverse_ros.learning.dataset import write_shard
 from adverse_ros.learning.rl.cloning import CloningData, actor_loss, clone
 from adverse_ros.learning.rl.policy import PPOConfig, actor_state, export_actor, make_ppo
+from adverse_ros.learning.rl.evaluate import Cell
 from adverse_ros.learning.rl.ppo import resume, train_ppo, trim_log
+from adverse_ros.learning.rl.snapshots import SnapshotBook, SnapshotEvery, best
 from adverse_ros.learning.rl.train import Budget
 from adverse_ros.errors import ConfigError
 
@@ -76,14 +81,50 @@ def test_cloning_lowers_the_loss_and_touches_only_the_actor(model, tmp_path):
         assert torch.equal(model.policy.state_dict()[k], v), k
 
 
-def test_ppo_checkpoint_resumes_where_it_stopped(model, vec, tmp_path):
+def test_ppo_checkpoint_resumes_where_it_stopped_with_the_current_config(model, vec, tmp_path):
     ckpt, log = tmp_path / "ppo.zip", tmp_path / "episodes.jsonl"
     train_ppo(model, ckpt, log, time.monotonic() + 20.0, value_warmup_steps=16)
     assert ckpt.exists() and model.num_timesteps >= 16
-    again = resume(ckpt, vec)
+    again = resume(ckpt, vec, replace(TINY, learning_rate=1e-5, clip_range=0.05))
     assert again.num_timesteps == model.num_timesteps
     for k, v in model.policy.state_dict().items():
         assert torch.equal(again.policy.state_dict()[k], v), k
+    assert again.lr_schedule(1.0) == 1e-5 and again.clip_range(1.0) == 0.05
+
+
+def test_a_snapshot_is_the_shipped_file_of_the_policy_and_scored(vec, tmp_path):
+    model = make_ppo(vec, TINY, seed=2)
+    book = SnapshotBook(tmp_path, cells=[Cell("town_a", "straight", "clear_noon")])
+    every = SnapshotEvery(book, every=16, deadline=time.monotonic() + 120.0, meta={"stage": "t"})
+
+    class StopInSecondRollout(BaseCallback):
+        def _on_step(self) -> bool:
+            return self.num_timesteps <= TINY.n_steps
+
+    try:    # one update, then a snapshot at the next rollout's start; no update after it
+        train_ppo(model, tmp_path / "ppo.zip", tmp_path / "episodes.jsonl",
+                  time.monotonic() + 120.0, value_warmup_steps=0,
+                  extra=(every, StopInSecondRollout()))
+    finally:
+        book.close()
+    rows = book.rows()
+    assert [r["timesteps"] for r in rows] == [16] and rows[0]["label"] == "ppo_16"
+    assert rows[0]["score"]["cells"] == 1 and len(rows[0]["cells"]) == 1
+    assert rows[0]["score"]["mean_return"] == pytest.approx(rows[0]["cells"][0]["return"])
+    actor, meta = load_actor(rows[0]["weights"])
+    assert meta["ppo_timesteps"] == 16 and meta["stage"] == "t"
+    for k, v in actor_state(model).items():
+        np.testing.assert_allclose(actor.state_dict()[k].numpy(), v.numpy(), atol=2e-3, rtol=2e-3)
+    book.trim(15)
+    assert book.rows() == []
+
+
+def test_the_best_snapshot_ships_and_the_cloned_one_wins_ties():
+    def row(label, clean, mean_return):
+        return {"label": label, "score": {"clean": clean, "mean_return": mean_return}}
+    assert best([row("bc", 12, 58.2), row("ppo_1", 12, 58.2), row("ppo_2", 11, 70.0)])["label"] == "bc"
+    assert best([row("bc", 12, 58.2), row("ppo_1", 12, 58.3), row("ppo_2", 12, 58.25)])["label"] == "ppo_1"
+    assert best([row("bc", 10, 58.2), row("ppo_1", 11, 20.0)])["label"] == "ppo_1"
 
 
 def test_log_is_trimmed_to_the_checkpoint_and_the_budget_adds_up(tmp_path):

@@ -1,4 +1,5 @@
-"""The PPO reward curve: episode returns and outcomes against environment steps."""
+"""The PPO reward curve: episode returns and outcomes against environment steps, and the
+scored snapshots that decide which policy ships."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -14,10 +15,12 @@ def rolling(values: np.ndarray, window: int) -> np.ndarray:
     return (c[i] - c[lo]) / (i - lo)
 
 
-def plot_rewards(episodes: list[dict], path: Path, window: int = 30) -> Path:
-    """Three panels: returns (dots) with a trailing mean, the trailing fraction of episodes
-    ending goal + safe, and the trailing mean episode length (shorter = faster on the same
-    routes). episodes: rows of the PPO episode log."""
+def plot_rewards(episodes: list[dict], path: Path, snapshots: list[dict] = (),
+                 window: int = 30) -> Path:
+    """Training returns (dots) with a trailing mean, the trailing fraction of episodes ending
+    goal + safe, the trailing mean episode length (shorter = faster on the same routes), and,
+    given snapshots (rows of snapshots.jsonl, the cloned policy first), their deterministic
+    evaluation: mean return with the goal + safe count written at each point."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -26,8 +29,10 @@ def plot_rewards(episodes: list[dict], path: Path, window: int = 30) -> Path:
     clean = np.array([e["termination"] == "goal" and e["infraction_class"] == "safe"
                       for e in episodes], float)
     length = np.array([e["length"] for e in episodes], float)
-    fig, (ax1, ax2, ax3) = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
-    ax1.plot(steps, ret, ".", alpha=0.3, label="episode return")
+    n = 4 if snapshots else 3
+    fig, axes = plt.subplots(n, 1, figsize=(7, 2.7 * n), sharex=True)
+    ax1, ax2, ax3 = axes[:3]
+    ax1.plot(steps, ret, ".", alpha=0.3, label="episode return (stochastic policy)")
     ax1.plot(steps, rolling(ret, window), "-", label=f"mean of last {window}")
     ax1.set(ylabel="return", title="RL driver: PPO from the cloned policy (town_a, 3 weathers)")
     ax1.legend()
@@ -36,8 +41,21 @@ def plot_rewards(episodes: list[dict], path: Path, window: int = 30) -> Path:
     ax2.set(ylabel=f"goal + safe (last {window})", ylim=(-0.02, 1.02))
     ax2.grid(alpha=0.3)
     ax3.plot(steps, rolling(length, window), "-", color="tab:purple")
-    ax3.set(xlabel="environment steps (10 Hz frames)", ylabel=f"frames / episode (last {window})")
+    ax3.set(ylabel=f"frames / episode (last {window})")
     ax3.grid(alpha=0.3)
+    if snapshots:
+        ax4 = axes[3]
+        s_steps = [r["timesteps"] for r in snapshots]
+        s_ret = [r["score"]["mean_return"] for r in snapshots]
+        ax4.axhline(s_ret[0], color="tab:gray", ls="--", label="cloned policy (snapshot 0)")
+        ax4.plot(s_steps, s_ret, "o-", color="tab:red", label="snapshot, deterministic")
+        for x, y, r in zip(s_steps, s_ret, snapshots):
+            ax4.annotate(f"{r['score']['clean']}/{r['score']['cells']}", (x, y), fontsize=7,
+                         textcoords="offset points", xytext=(0, 5), ha="center")
+        ax4.set(ylabel="eval mean return")
+        ax4.legend(fontsize=8)
+        ax4.grid(alpha=0.3)
+    axes[-1].set(xlabel="environment steps (10 Hz frames)")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100)

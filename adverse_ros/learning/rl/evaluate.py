@@ -1,16 +1,20 @@
 """Deterministic evaluation of RL actors in-process, on the env: return, termination and
-infraction class per (scenario, town, weather) cell, from the scenario's own start.
+infraction class per cell (town, scenario, weather, start offset).
 
     python -m adverse_ros.learning.rl.evaluate runs/rl/bc_actor.pt weights/rl.pt
+    python -m adverse_ros.learning.rl.evaluate weights/rl.pt --snapshot-cells
 
-compares the cloned actor with the PPO-improved one on the same cells (the graph baseline,
-bench/baseline.py --driver rl, is the reference table; this one adds the returns).
+The first compares actors on every scenario, town and weather from the scenario's own start
+(the graph baseline, bench/baseline.py --driver rl, is the reference table; this one adds the
+returns). SNAPSHOT_CELLS is the small fixed set on which training scores its snapshots.
 """
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import sys
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -22,10 +26,39 @@ from ...world.towns import TOWNS
 from ...world.weather import WEATHERS
 
 
+@dataclass(frozen=True)
+class Cell:
+    town: str
+    scenario: str
+    weather: str
+    start_offset: tuple[float, float] = (0.0, 0.0)     # (lateral [m], yaw [rad])
+
+
+def _snapshot_cells() -> tuple[Cell, ...]:
+    """The six scenarios in the training town, each in two weathers (every weather four
+    times): once from the scenario's start, once 0.5 m and 0.05 rad off it (alternating
+    sides), which scores recovery as well as lane keeping. Town_b stays held out."""
+    w = list(WEATHERS)
+    cells = []
+    for i, sc in enumerate(SCENARIOS):
+        side = 1.0 if i % 2 == 0 else -1.0
+        cells.append(Cell("town_a", sc, w[i % 3]))
+        cells.append(Cell("town_a", sc, w[(i + 1) % 3], (0.5 * side, -0.05 * side)))
+    return tuple(cells)
+
+
+SNAPSHOT_CELLS = _snapshot_cells()
+
+
+def grid_cells(scenarios, towns, weathers) -> list[Cell]:
+    """Every (weather, scenario, town) from the scenario's own start, in the baseline's order."""
+    return [Cell(t, sc, w) for w, sc, t in itertools.product(weathers, scenarios, towns)]
+
+
 @torch.inference_mode()
-def run_cell(env: DrivingEnv, actor, town: str, scenario: str, weather: str) -> dict:
-    obs, _ = env.reset(seed=0, options={"town": town, "scenario": scenario, "weather": weather,
-                                        "start_offset": (0.0, 0.0)})
+def run_cell(env: DrivingEnv, actor, cell: Cell) -> dict:
+    obs, _ = env.reset(seed=0, options={"town": cell.town, "scenario": cell.scenario,
+                                        "weather": cell.weather, "start_offset": cell.start_offset})
     total, terms, done = 0.0, {}, False
     while not done:
         action = actor(*observation_tensors(obs["image"][None], obs["speed"], [obs["command"]]))
@@ -34,18 +67,44 @@ def run_cell(env: DrivingEnv, actor, town: str, scenario: str, weather: str) -> 
         for k, v in info["reward_terms"].items():
             terms[k] = terms.get(k, 0.0) + v
     s = info["summary"]
-    return {"town": town, "scenario": scenario, "weather": weather, "return": total,
-            "terms": terms, "frames": s["frames"], "termination": s["termination"],
+    return {"town": cell.town, "scenario": cell.scenario, "weather": cell.weather,
+            "start_offset": list(cell.start_offset), "return": total, "terms": terms,
+            "frames": s["frames"], "termination": s["termination"],
             "infraction_class": s["infraction_class"]}
 
 
-def evaluate(weights: str, scenarios, towns, weathers) -> list[dict]:
+def is_clean(row: dict) -> bool:
+    return (row["termination"], row["infraction_class"]) == ("goal", "safe")
+
+
+def score(rows: list[dict]) -> dict:
+    """How an actor did on its cells: goal + safe count first, then the mean return."""
+    terms = {k: float(np.mean([r["terms"].get(k, 0.0) for r in rows])) for k in rows[0]["terms"]}
+    return {"clean": sum(map(is_clean, rows)), "cells": len(rows),
+            "mean_return": float(np.mean([r["return"] for r in rows])),
+            "mean_frames": float(np.mean([r["frames"] for r in rows])), "mean_terms": terms}
+
+
+def score_key(s: dict) -> tuple[int, float]:
+    return s["clean"], s["mean_return"]
+
+
+def evaluate(weights: str, cells, env: DrivingEnv | None = None) -> list[dict]:
+    """Rows of one weight file on cells (an env of its own unless one is given)."""
     actor, _ = load_actor(weights)
-    env = DrivingEnv()
+    own = env is None
+    env = env or DrivingEnv()
     try:
-        return [run_cell(env, actor, t, sc, w) for w in weathers for sc in scenarios for t in towns]
+        return [run_cell(env, actor, c) for c in cells]
     finally:
-        env.close()
+        if own:
+            env.close()
+
+
+def describe(name: str, s: dict) -> str:
+    return (f"{name}: {s['clean']}/{s['cells']} goal + safe, mean return {s['mean_return']:.2f}, "
+            f"mean frames {s['mean_frames']:.1f}; mean per episode: "
+            + ", ".join(f"{k} {v:.2f}" for k, v in s["mean_terms"].items()))
 
 
 def main(argv=None) -> int:
@@ -54,23 +113,22 @@ def main(argv=None) -> int:
     ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS))
     ap.add_argument("--towns", nargs="+", default=list(TOWNS))
     ap.add_argument("--weathers", nargs="+", default=list(WEATHERS))
+    ap.add_argument("--snapshot-cells", action="store_true",
+                    help="the fixed cells training scores snapshots on (ignores the three above)")
     ap.add_argument("--json", default=None, help="write every row here")
     a = ap.parse_args(argv)
     torch.set_num_threads(1)
-    rows = {w: evaluate(w, a.scenarios, a.towns, a.weathers) for w in a.weights}
-    print("| scenario | town | weather | " + " | ".join(a.weights) + " |")
-    print("|---|---|---|" + "---|" * len(a.weights))
-    for i, r in enumerate(rows[a.weights[0]]):
-        cells = [f"{rows[w][i]['termination']}, {rows[w][i]['infraction_class']}, "
-                 f"{rows[w][i]['return']:.1f}" for w in a.weights]
-        print(f"| {r['scenario']} | {r['town']} | {r['weather']} | " + " | ".join(cells) + " |")
+    cells = SNAPSHOT_CELLS if a.snapshot_cells else grid_cells(a.scenarios, a.towns, a.weathers)
+    rows = {w: evaluate(w, cells) for w in a.weights}
+    print("| scenario | town | weather | start offset | " + " | ".join(a.weights) + " |")
+    print("|---|---|---|---|" + "---|" * len(a.weights))
+    for i, c in enumerate(cells):
+        out = [f"{rows[w][i]['termination']}, {rows[w][i]['infraction_class']}, "
+               f"{rows[w][i]['return']:.1f}" for w in a.weights]
+        print(f"| {c.scenario} | {c.town} | {c.weather} | {c.start_offset[0]:+.1f} m "
+              f"{c.start_offset[1]:+.2f} rad | " + " | ".join(out) + " |")
     for w in a.weights:
-        clean = sum((r["termination"], r["infraction_class"]) == ("goal", "safe") for r in rows[w])
-        terms = {k: np.mean([r["terms"].get(k, 0.0) for r in rows[w]]) for k in rows[w][0]["terms"]}
-        print(f"{w}: {clean}/{len(rows[w])} goal + safe, mean return "
-              f"{np.mean([r['return'] for r in rows[w]]):.2f}, mean frames "
-              f"{np.mean([r['frames'] for r in rows[w]]):.1f}; mean per episode: "
-              + ", ".join(f"{k} {v:.2f}" for k, v in terms.items()))
+        print(describe(w, score(rows[w])))
     if a.json:
         with open(a.json, "w") as fh:
             json.dump(rows, fh, indent=1)

@@ -44,7 +44,7 @@ class PPOConfig:
     n_steps: int = 256                  # per env per rollout
     batch_size: int = 128
     n_epochs: int = 4
-    learning_rate: float = 1e-4
+    learning_rate: float = 5e-5         # 1e-4 moved the cloned policy far within 8k steps
     gamma: float = 0.97                 # ~3 s horizon at 10 Hz
     gae_lambda: float = 0.92
     clip_range: float = 0.1
@@ -67,14 +67,19 @@ class PPOConfig:
                 raise ConfigError(f"ppo {name}={getattr(self, name)} is out of range [{lo}, {hi}]")
 
 
+def ppo_hyperparameters(cfg: PPOConfig) -> dict:
+    """PPO's constructor arguments from the config (also given to PPO.load, so that a run
+    resumed from a checkpoint trains with the config of this code, not the saved one's)."""
+    return dict(n_steps=cfg.n_steps, batch_size=cfg.batch_size, n_epochs=cfg.n_epochs,
+                learning_rate=cfg.learning_rate, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda,
+                clip_range=cfg.clip_range, ent_coef=cfg.ent_coef, vf_coef=cfg.vf_coef,
+                max_grad_norm=cfg.max_grad_norm, target_kl=cfg.target_kl)
+
+
 def make_ppo(env, cfg: PPOConfig, seed: int = 0) -> PPO:
     """A PPO model with the branched encoder for actor and critic, on CPU."""
     model = PPO(
-        "MultiInputPolicy", env, n_steps=cfg.n_steps, batch_size=cfg.batch_size,
-        n_epochs=cfg.n_epochs, learning_rate=cfg.learning_rate, gamma=cfg.gamma,
-        gae_lambda=cfg.gae_lambda, clip_range=cfg.clip_range, ent_coef=cfg.ent_coef,
-        vf_coef=cfg.vf_coef, max_grad_norm=cfg.max_grad_norm, target_kl=cfg.target_kl,
-        seed=seed, device="cpu", verbose=0,
+        "MultiInputPolicy", env, **ppo_hyperparameters(cfg), seed=seed, device="cpu", verbose=0,
         policy_kwargs=dict(features_extractor_class=DrivingFeatures,
                            features_extractor_kwargs=dict(latent_dim=cfg.latent_dim),
                            share_features_extractor=False, net_arch=[]))

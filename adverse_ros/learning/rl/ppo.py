@@ -16,13 +16,14 @@ import time
 from functools import partial
 from pathlib import Path
 
+import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 from tqdm import tqdm
 
 from ...envs.driving import EnvConfig, make_env
-from .policy import actor_parameters
+from .policy import PPOConfig, actor_parameters, ppo_hyperparameters
 
 
 def make_vec_env(n_envs: int, seed: int, config: EnvConfig | None = None):
@@ -84,6 +85,27 @@ class EpisodeLog(BaseCallback):
         self.bar.close()
 
 
+class ThreadsPerPhase(BaseCallback):
+    """One torch thread while collecting rollouts (batch-of-n_envs forwards, which two
+    threads slowed 3-10x on a loaded 2-core machine), ``update_threads`` for the update."""
+
+    def __init__(self, update_threads: int):
+        super().__init__()
+        self.update_threads = update_threads
+
+    def _on_rollout_start(self) -> None:
+        torch.set_num_threads(1)
+
+    def _on_rollout_end(self) -> None:
+        torch.set_num_threads(self.update_threads)
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_training_end(self) -> None:
+        torch.set_num_threads(self.update_threads)
+
+
 class Checkpoint(BaseCallback):
     """Saves the model (atomically) after every rollout's update, i.e. at the start of the
     next rollout, and once more when training stops."""
@@ -117,15 +139,18 @@ def trim_log(path: Path, timesteps: int) -> None:
 
 
 def train_ppo(model: PPO, checkpoint: Path, log_path: Path, deadline: float,
-              value_warmup_steps: int) -> PPO:
-    """Run PPO until the deadline (time.monotonic()), checkpointing every rollout."""
+              value_warmup_steps: int, extra: tuple[BaseCallback, ...] = ()) -> PPO:
+    """Run PPO until the deadline (time.monotonic()), checkpointing every rollout; extra
+    callbacks run after the checkpoint (e.g. snapshots.SnapshotEvery)."""
     trim_log(log_path, model.num_timesteps)
     callbacks = CallbackList([EpisodeLog(log_path, deadline, value_warmup_steps),
-                              Checkpoint(checkpoint)])
+                              ThreadsPerPhase(torch.get_num_threads()), Checkpoint(checkpoint),
+                              *extra])
     if time.monotonic() < deadline:
         model.learn(total_timesteps=10 ** 8, callback=callbacks, reset_num_timesteps=False)
     return model
 
 
-def resume(checkpoint: Path, env) -> PPO:
-    return PPO.load(checkpoint, env=env, device="cpu")
+def resume(checkpoint: Path, env, cfg: PPOConfig) -> PPO:
+    """Load a checkpoint to train on with cfg's hyper-parameters (the saved ones may differ)."""
+    return PPO.load(checkpoint, env=env, device="cpu", **ppo_hyperparameters(cfg))
