@@ -1,12 +1,15 @@
-"""Attack campaigns through the real graph: where an episode's wall time goes, and how many
-episodes BO and random search need to find a first successful attack.
+"""Attack campaigns through the real graph: where an episode's wall time goes, how many
+episodes BO and random search need to find a first successful attack, and episodes/s with
+1 and 2 workers (--scaling: the same campaign config, the workers' graphs started before
+the clock, the rounds interleaved 1, 2, 1, 2, ...; medians).
 
 Usage: python bench/campaign.py [--driver cil] [--budget 20] [--seeds 0 1 2] [--episodes 10]
-       [--split-only]
+       [--split-only] [--scaling [--rounds 2] [--workers 1 2]]
 """
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import tempfile
@@ -47,6 +50,29 @@ def campaign(node, graph, cfg, out, stop_on_success=False):
     return runner.rows, total, classes
 
 
+def scaling(a) -> None:
+    """Episodes/s of one campaign config on N workers (baseline + attacks), per round."""
+    from cli.workers import WorkerSpec, open_pool
+
+    cfg = AttackConfig(scenario=a.scenario, driver=a.driver, pattern_family=a.family,
+                       objective=a.objective, optimizer="random", budget=a.episodes)
+    tmp = Path(tempfile.mkdtemp(prefix="bench_scaling_"))
+    rates: dict[int, list[float]] = {n: [] for n in a.workers}
+    for r in range(a.rounds):
+        for n in a.workers:
+            with open_pool(WorkerSpec(cfg, 30.0), n) as pool:     # graphs up before the clock
+                t = time.perf_counter()
+                Campaign(cfg, tmp / f"r{r}-n{n}", pool=pool).run(progress=False)
+                rates[n].append((cfg.budget + 1) / (time.perf_counter() - t))
+            print(f"round {r}: {n} worker(s) {rates[n][-1]:.3f} episodes/s", flush=True)
+    one = statistics.median(rates[a.workers[0]])
+    print(f"\nepisodes/s ({a.driver}, {a.scenario}, {cfg.budget} attacks + baseline per "
+          f"campaign, median of {a.rounds} rounds; load average {os.getloadavg()[0]:.1f})")
+    for n in a.workers:
+        med = statistics.median(rates[n])
+        print(f"  {n} worker(s)  {med:6.3f}  ({med / one:.2f}x)")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--driver", default="cil")
@@ -58,7 +84,13 @@ def main() -> int:
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--split-only", action="store_true",
                     help="only the time split, not BO against random")
+    ap.add_argument("--scaling", action="store_true", help="episodes/s with N workers")
+    ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--rounds", type=int, default=2)
     a = ap.parse_args()
+    if a.scaling:
+        scaling(a)
+        return 0
     tmp = Path(tempfile.mkdtemp(prefix="bench_campaign_"))
     with Graph() as graph:
         start_graph(graph, "town_a", a.driver, 30.0, injector=True)
