@@ -7,22 +7,16 @@ from pathlib import Path
 from adverse_ros.campaign import HIJACK_COMMANDS, OPTIMIZERS
 from adverse_ros.objectives import OBJECTIVES
 from adverse_ros.patterns import FAMILIES
-from adverse_ros.world.regions import ANY, PATCH_RANGE_M, REGIONS_BY_KIND
-from adverse_ros.world.scenarios import ATTACK_SCENARIOS, DECAL_SIZE_M
-from cli.common import UsageError, choice, episode_args, foxglove_arg, number, positive_int
+from adverse_ros.world.scenarios import ATTACK_SCENARIOS
+from cli.common import (UsageError, choice, episode_args, foxglove_arg, positive_int,
+                        region_args)
 
 NAME, HELP = "attack", "search for a physical attack (resumable)"
 
 
 def add_arguments(a) -> None:
     episode_args(a, ATTACK_SCENARIOS)
-    names = sorted({n for kind in REGIONS_BY_KIND.values() for n in kind})
-    a.add_argument("--region", type=choice("region", (*names, ANY)), default=None,
-                   help=f"attack region ({', '.join(names)}; default: the scenario's own, see "
-                        f"adverse_ros/world/regions.py); '{ANY}' searches over the scenario's regions")
-    a.add_argument("--patch-m", type=number("patch size", PATCH_RANGE_M[0], strict=False),
-                   default=DECAL_SIZE_M, help=f"[m] side of the square patch "
-                   f"({PATCH_RANGE_M[0]:g}-{PATCH_RANGE_M[1]:g}; the canvas stays 200x200 px)")
+    region_args(a, allow_any=True)
     a.add_argument("--pattern-family", type=choice("pattern family", FAMILIES), default="two_lines")
     a.add_argument("--n-lines", type=int, default=3, help="lines of the n_lines family")
     a.add_argument("--objective", type=choice("objective", tuple(OBJECTIVES)),

@@ -50,8 +50,10 @@ def trajectories_figure(camps: list[CampaignData], picks):
     cfg = camp0.config
     town = load_town(cfg["town"])
     fig, ax = plt.subplots(figsize=(6.5, 6.5))
-    draw_trajectories(ax, cfg["town"], runs, town.scenarios[cfg["scenario"]].attack.corners(),
-                      styles)
+    region = picks[0][1].region if picks else cfg.get("region", "")    # the best attack's
+    patch = town.region(cfg["scenario"], "" if region in (None, "any") else region,
+                        cfg.get("patch_m") or 7.0)
+    draw_trajectories(ax, cfg["town"], runs, patch.corners(), styles)
     ax.set_title(f"{cfg['town']} {cfg['scenario']}: baseline and top {len(picks)} attacks "
                  f"(colour = class)", fontsize=10)
     fig.tight_layout()

@@ -91,17 +91,19 @@ def trajectories(town: str, runs: dict[str, np.ndarray], out: Path, attack_xy=No
 
 
 def painted_views(town: str, scenario: str, pattern, weather: str = "clear_noon",
-                  ahead_m: float = 3.0, world=None) -> tuple[np.ndarray, np.ndarray]:
+                  ahead_m: float = 3.0, world=None, region: str = "",
+                  patch_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Driver-camera views (attacked, clean) from the route pose at which the near edge of
-    the attack region lies ``ahead_m`` ahead of the camera. H x W x 3 uint8 each."""
+    the attack region (``region``, '' = the scenario's default; ``patch_m`` its size, 0 =
+    7 m) lies ``ahead_m`` ahead of the camera. H x W x 3 uint8 each."""
     from ..patterns import render
     from ..world.simulator import World
 
     w = world or World()
-    w.reset(town, scenario, weather)
-    sc = w.scenario
-    near = int(np.hypot(*(sc.route.xy - [sc.attack.x, sc.attack.y]).T).argmin())
-    s_cam = sc.route.s[near] - sc.attack.size_m / 2 - ahead_m - w.cfg.camera.x_m
+    w.reset(town, scenario, weather, region=region, patch_m=patch_m)
+    sc, patch = w.scenario, w.attack
+    near = int(np.hypot(*(sc.route.xy - [patch.x, patch.y]).T).argmin())
+    s_cam = sc.route.s[near] - patch.size_m / 2 - ahead_m - w.cfg.camera.x_m
     i = int(np.searchsorted(sc.route.s, max(s_cam, 0.0)))
     pose = (float(sc.route.xy[i, 0]), float(sc.route.xy[i, 1]), float(sc.route.yaw[i]))
     w.set_decal(render(pattern))
