@@ -82,6 +82,11 @@ def test_bridge_serves_the_camera_in_ros2_encoding_during_a_drive(tmp_path):
             got, stop = {}, threading.Event()
             reader = threading.Thread(target=collect, args=(ws, got, stop), daemon=True)
             reader.start()
+            # A first episode only lets the bridge's readers match the world's writers: frames
+            # published before that are lost by design, and a short drive on a quick machine
+            # was once over before discovery (0 frames). The second one is the one checked.
+            client.run("straight", "town_a", "clear_noon", 0, max_frames=30)
+            got.clear()
             summary = client.run("straight", "town_a", "clear_noon", 0)
             deadline = time.monotonic() + 20
             while len(got.get(1, [])) < summary["frames"] and time.monotonic() < deadline:

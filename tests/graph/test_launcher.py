@@ -181,7 +181,12 @@ def test_nodes_die_with_a_killed_launcher_and_hold_its_domain_until_then(no_doma
         while not _gone(node) and time.monotonic() < deadline:
             time.sleep(0.1)
         assert _gone(node), "the node outlived its launcher"
+        # A leader thread shows as a zombie while its other threads still exit and hold the
+        # process's files: the lock goes with the last of them, so wait for it (bounded).
         lock = _lock_file(domain, fcntl.LOCK_EX)
+        while lock is None and time.monotonic() < deadline + 10:
+            time.sleep(0.1)
+            lock = _lock_file(domain, fcntl.LOCK_EX)
         assert lock is not None                               # and the domain is free again
         lock.close()
     finally:
