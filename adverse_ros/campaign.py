@@ -242,7 +242,7 @@ class Campaign:
             try:
                 if out.bag is not None:
                     land_bag(bag, out.bag)
-                check_complete(read_episode(bag).counts, out.summary["frames"], job.name)
+                check_complete(read_episode(bag).counts, out.summary["frames"], f"bag {bag.name}")
             except IncompleteBag as exc:
                 out = replace(out, kind=INCOMPLETE, error=str(exc))
         if out.kind == OK:

@@ -22,9 +22,10 @@ def shortfall(counts: dict[str, int], frames: int) -> dict[str, int]:
 
 
 def check_complete(counts: dict[str, int], frames: int, what: str) -> None:
-    """Raise IncompleteBag naming ``what`` and each short topic (recorded of expected)."""
+    """Raise IncompleteBag naming ``what`` (e.g. 'bag attack_0003.mcap') and each short
+    topic (recorded of expected)."""
     short = shortfall(counts, frames)
     if short:
         lacks = ", ".join(f"{t} {n} of {1 if t == SUMMARY else frames}"
                           for t, n in short.items())
-        raise IncompleteBag(f"{what}: bag incomplete ({lacks})")
+        raise IncompleteBag(f"{what} incomplete ({lacks})")

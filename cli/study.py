@@ -16,9 +16,7 @@ from __future__ import annotations
 
 import argparse
 import collections
-import contextlib
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -28,6 +26,7 @@ from adverse_ros.drivers.registry import EXTERNAL, check_spec
 from adverse_ros.errors import AdverseError, ConfigError
 from adverse_ros.study.plan import SECTIONS
 from cli.common import UsageError, number, positive_int
+from cli.launcher import REPO, Graph
 
 NAME, HELP = "study", "reproduce the paper table by table (resumable, parallel workers)"
 STUDIES = ("paper",)
@@ -125,47 +124,69 @@ def _worker_command(args, driver: str) -> list[str]:
             *(["--verbose"] if args.verbose else [])]
 
 
+class _Workers:
+    """The parent's worker processes: (driver, Popen) pairs in ``procs``, each one's log in
+    ``logs``; stopped as a graph stops its nodes (launcher.Graph.stop: SIGINT to each
+    process group, SIGKILL to what is left after the timeout)."""
+
+    stop = Graph.stop
+
+    def __init__(self):
+        self.procs: list[tuple[str, subprocess.Popen]] = []
+        self.logs: dict[int, Path] = {}
+        self.stopping = False
+
+    def busy(self) -> collections.Counter:
+        return collections.Counter(d for d, _ in self.procs)
+
+    def start(self, args, driver: str, log: Path) -> None:
+        with open(log, "w") as f:
+            proc = subprocess.Popen(_worker_command(args, driver), cwd=REPO, stdout=f,
+                                    stderr=subprocess.STDOUT, start_new_session=True)
+        self.procs.append((driver, proc))
+        self.logs[proc.pid] = log
+
+    def exited(self) -> list[tuple[str, int, Path]]:
+        """(driver, exit status, log) of each worker that ended since the last call."""
+        gone = [(d, p) for d, p in self.procs if p.poll() is not None]
+        for w in gone:
+            self.procs.remove(w)
+        return [(d, p.returncode, self.logs[p.pid]) for d, p in gone]
+
+
 def _schedule(study, args) -> None:
     """Keep workers busy until every spec is complete; one progress bar over the study."""
     from tqdm import tqdm
 
-    from cli.launcher import REPO
-
     logs = Path(args.out) / "logs"
     logs.mkdir(parents=True, exist_ok=True)
-    workers: list[tuple[str, subprocess.Popen, Path]] = []
+    workers = _Workers()
     done, total = study.progress()
     finished = {s.name for s in study.specs if study.complete(s)}
     bar = tqdm(total=total, initial=done, unit="ep", desc="study", dynamic_ncols=True)
     started = failures = 0
     try:
         while True:
-            for w in [w for w in workers if w[1].poll() is not None]:
-                workers.remove(w)
-                if w[1].returncode != 0:
+            for driver, status, log in workers.exited():
+                if status != 0:
                     failures += 1
-                    line = (f"worker ({w[0]}) exited with {w[1].returncode}: "
-                            f"{_last_line(w[2])} (log {w[2]})")
+                    line = f"worker ({driver}) exited with {status}: {_last_line(log)} (log {log})"
                     if failures > MAX_FAILURES:
                         raise RuntimeError(line)
                     bar.write(f"{line}; starting another ({failures} of {MAX_FAILURES})")
             pending = study.pending()
-            if not pending and not workers:
+            if not pending and not workers.procs:
                 break
-            busy = collections.Counter(d for d, _, _ in workers)
+            busy = workers.busy()
             ready = collections.Counter(s.driver for s in pending if study.ready(s))
             wanted = [d for d in ready if ready[d] > busy[d]]
-            while wanted and len(workers) < args.workers:
+            while wanted and len(workers.procs) < args.workers:
                 driver = max(wanted, key=lambda d: ready[d] - busy[d])
                 started += 1
-                log = logs / f"worker-{started:03d}-{driver}.log"
-                with open(log, "w") as f:
-                    proc = subprocess.Popen(_worker_command(args, driver), cwd=REPO, stdout=f,
-                                            stderr=subprocess.STDOUT, start_new_session=True)
-                workers.append((driver, proc, log))
+                workers.start(args, driver, logs / f"worker-{started:03d}-{driver}.log")
                 busy[driver] += 1
                 wanted = [d for d in ready if ready[d] > busy[d]]
-            if not workers:
+            if not workers.procs:
                 raise ConfigError(f"{len(pending)} campaign(s) wait for sources that can't "
                                   f"run: {', '.join(s.name for s in pending[:3])}")
             for s in study.specs:
@@ -173,27 +194,12 @@ def _schedule(study, args) -> None:
                     finished.add(s.name)
                     bar.write(f"{s.name}: complete ({len(finished)}/{len(study.specs)})")
             bar.n, bar.total = study.progress()
-            bar.set_postfix(workers=len(workers), campaigns=f"{len(finished)}/{len(study.specs)}")
+            bar.set_postfix(workers=len(workers.procs),
+                            campaigns=f"{len(finished)}/{len(study.specs)}")
             time.sleep(POLL_S)
     finally:
         bar.close()
-        _stop(workers)
-
-
-def _stop(workers) -> None:
-    """SIGINT every worker (it stops its graph in order), SIGKILL what is left."""
-    for _, proc, _ in workers:
-        if proc.poll() is None:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(proc.pid, signal.SIGINT)
-    deadline = time.monotonic() + STOP_S
-    for _, proc, _ in workers:
-        try:
-            proc.wait(max(0.1, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
+        workers.stop(STOP_S)
 
 
 def _last_line(log: Path) -> str:

@@ -5,9 +5,13 @@ from __future__ import annotations
 import time
 
 from adverse_ros.bags import EpisodeWriter
+from adverse_ros.contract import PER_FRAME_TOPICS, SUMMARY
 from adverse_ros.completeness import IncompleteBag, check_complete, shortfall
 from rosio.lifecycle import node_executor
 from rosio.topics import RECORDED, msgtype
+
+
+MATCH_WAIT_S = 10.0
 
 
 class Recorder:
@@ -17,15 +21,28 @@ class Recorder:
         self.node = node
         self.executor = node_executor(node)       # the mission's one executor
         self.writer: EpisodeWriter | None = None
-        for topic, (cls, profile) in RECORDED.items():
-            node.create_subscription(cls, topic, lambda raw, t=topic: self._on(t, raw), profile,
-                                     raw=True)
+        self.subs = {topic: node.create_subscription(
+            cls, topic, lambda raw, t=topic: self._on(t, raw), profile, raw=True)
+            for topic, (cls, profile) in RECORDED.items()}
+        self.waited = False
+
+    def _wait_matched(self, timeout_s: float = MATCH_WAIT_S) -> None:
+        """Before the first episode, wait (bounded) until every per-frame reader matched a
+        writer: a fresh graph's first bag once lost all 76 controls to discovery. Short of
+        that the episode still runs; its bag is then checked as any other."""
+        deadline = time.monotonic() + timeout_s
+        while not self.waited and time.monotonic() < deadline:
+            if all(self.subs[t].get_publisher_count() > 0 for t in (*PER_FRAME_TOPICS, SUMMARY)):
+                break
+            self.executor.spin_once(timeout_sec=0.02)
+        self.waited = True
 
     def _on(self, topic: str, raw: bytes):
         if self.writer is not None:
             self.writer.write(topic, time.time_ns(), raw)
 
     def start(self, path, metadata: dict) -> None:
+        self._wait_matched()
         self.writer = EpisodeWriter(path, metadata)
         for topic, (cls, _) in RECORDED.items():
             self.writer.add_topic(topic, msgtype(cls))
@@ -39,7 +56,7 @@ class Recorder:
             self.executor.spin_once(timeout_sec=0.02)
         writer, self.writer = self.writer, None
         try:
-            check_complete(writer.counts, frames, writer.path.stem)
+            check_complete(writer.counts, frames, f"bag {writer.path.name}")
         except IncompleteBag:
             writer.abort()
             raise

@@ -99,7 +99,7 @@ def test_an_incomplete_bag_is_rerun_and_scored_only_when_complete(tmp_path):
     cfg = AttackConfig(optimizer="random", budget=3)
     summary, lines = run(cfg, tmp_path / "a", FakePool(2, faults={"attack_0001": [INCOMPLETE]}))
     assert summary["attacks"] == 3
-    assert any("attack_0001: attack_0001: bag incomplete (/ego/control 29 of 30)" in x
+    assert any("attack_0001: bag attack_0001.mcap incomplete (/ego/control 29 of 30)" in x
                for x in lines), lines
     assert read_episode(tmp_path / "a" / "bags" / "attack_0001.mcap").counts[ct.CONTROL] == FRAMES
 
@@ -107,7 +107,7 @@ def test_an_incomplete_bag_is_rerun_and_scored_only_when_complete(tmp_path):
 def test_a_bag_incomplete_on_every_try_ends_the_campaign_without_a_row(tmp_path):
     cfg = AttackConfig(optimizer="random", budget=3)
     with pytest.raises(EpisodeError, match=r"attack_0001 gave up after 3 tries, no row stored; "
-                                           r"last: attack_0001: bag incomplete"):
+                                           r"last: bag attack_0001.mcap incomplete"):
         run(cfg, tmp_path / "a", FakePool(1, faults={"attack_0001": [INCOMPLETE] * 3}))
     c = Campaign(cfg, tmp_path / "a", FakeRunner())
     assert [r.index for r in c.store.attacks()] == [0]
@@ -154,7 +154,7 @@ def test_proposal_book_waits_for_the_results_it_uses():
 def test_completeness_names_each_short_topic(tmp_path):
     full = {**{t: 5 for t in ct.PER_FRAME_TOPICS}, ct.SUMMARY: 1}
     assert shortfall(full, 5) == {}
-    with pytest.raises(IncompleteBag, match=r"ep: bag incomplete \(/ego/odom 4 of 5, "
+    with pytest.raises(IncompleteBag, match=r"ep incomplete \(/ego/odom 4 of 5, "
                                             r"/ego/episode_summary 0 of 1\)"):
         check_complete({**full, ct.ODOM: 4, ct.SUMMARY: 0}, 5, "ep")
     bag = write_episode(tmp_path / "b.mcap", np.zeros(4), drop=frozenset({(ct.IMAGE, 2)}))

@@ -120,9 +120,10 @@ def _reports(study: Study, folder: Path) -> dict[str, str]:
     return links
 
 
-def write_results(study: Study, reports: bool = True) -> Path:
-    """Write everything under <out>/results; returns the page's path."""
-    out = study.out / "results"
+def write_results(study: Study, reports: bool = True, out: str | Path | None = None) -> Path:
+    """Write everything under ``out`` (default <study>/results); returns the page's path.
+    Without reports the page links no campaign report (docs/study is written so)."""
+    out = Path(out) if out is not None else study.out / "results"
     out.mkdir(parents=True, exist_ok=True)
     t = collect(study)
     for key, rows in t.items():
@@ -138,8 +139,53 @@ def write_results(study: Study, reports: bool = True) -> Path:
     return page
 
 
+def _blocks(t: dict, fig) -> dict[str, list[str]]:
+    """The page's block of each section."""
+    rot = [{**r, "band": f"{r['band_pct']:.1f} [{r['band_lo']:.1f}, {r['band_hi']:.1f}]"
+            if r["band_n"] else "-", "tried_band": f"{r['tried_band_pct']:.1f}"}
+           for r in t["rotation_summary"]]
+    return {
+        "fig4": ["## Fig. 4: grid sweeps, no attack / single line / double line", fig("fig4"),
+                 md_table(_class_view(t["fig4"], ["driver", "town", "scenario", "pattern"]),
+                          [("driver", "driver"), ("town", "town"), ("scenario", "scenario"),
+                           ("pattern", "pattern"), *CLASS_COLUMNS])],
+        "table3": ["## Table III: BO, two_lines, per scenario and objective", "",
+                   md_table(_class_view(t["table3"], ["driver", "scenario", "objective",
+                                                      "baseline"]),
+                            [("driver", "driver"), ("scenario", "scenario"),
+                             ("objective", "objective"), ("baseline", "baseline class"),
+                             *CLASS_COLUMNS])],
+        "fig6": ["## Fig. 6: grid vs random vs BO (town_a intersection_right, junction_turn, "
+                 "two_lines, abs_steer_diff)", fig("fig6"),
+                 md_table(t["fig6_summary"], [
+                     ("optimizer", "optimizer"), ("seeds", "seeds"), ("budget", "budget"),
+                     ("unique_final", "unique successes per run"), ("unique_mean", "mean"),
+                     ("first_success", "first success per run")])],
+        "table4": ["## Table IV: hijacks", fig("table4"),
+                   md_table([{**r, "ours": _pct(r, "success")} for r in t["table4"]],
+                            [("hijack", "configuration"), ("scenario", "scenario"), ("n", "n"),
+                             ("ours", "% hijacked [95 %]"), ("paper_pct", "paper %"),
+                             ("other_exit", "other wrong exit"), ("collision", "collisions"),
+                             ("offroad", "offroad"), ("opposite_lane", "opposite lane")])],
+        "fig9": ["## Fig. 9: rotation of successful double lines", fig("fig9"),
+                 md_table(rot, [("source", "source"), ("driver", "driver"), ("tried", "tried"),
+                                ("successes", "successes"),
+                                ("band", "% of successes in 90-115 deg"),
+                                ("tried_band", "% of tried in 90-115 deg")])],
+        "transfer": ["## Transfer", "", md_table(t["transfer"], [
+            ("from", "from"), ("to", "to"), ("source", "source campaign"),
+            ("source_index", "attack"), ("source_class", "class against source"),
+            ("class", "class against target"), ("baseline", "target's baseline")]), "",
+            "Fig. 4 grid points run on both drivers (success against each):", "",
+            md_table(t["grid_pairs"], [("town", "town"), ("scenario", "scenario"),
+                                       ("pattern", "pattern"), ("points", "points"),
+                                       ("both", "both"), ("only_a", "only the first"),
+                                       ("only_b", "only the second"), ("neither", "neither")])],
+    }
+
+
 def render(study: Study, t: dict, figs: dict[str, str], links: dict[str, str]) -> str:
-    """The results page (markdown)."""
+    """The results page (markdown): the sections the study planned."""
     m = study.manifest()
     done, planned = study.progress()
     fig = lambda key: f"\n![{key}]({figs[key]})\n" if key in figs else ""  # noqa: E731
@@ -156,45 +202,10 @@ def render(study: Study, t: dict, figs: dict[str, str], links: dict[str, str]) -
         "## Findings", "", md_table(t["findings"], [("finding", "finding"), ("paper", "paper"),
                                                       ("ours", "ours (95 % interval)"),
                                                       ("verdict", "verdict"),
-                                                      ("evidence", "evidence")]), "",
-        "## Fig. 4: grid sweeps, no attack / single line / double line", fig("fig4"),
-        md_table(_class_view(t["fig4"], ["driver", "town", "scenario", "pattern"]),
-                 [("driver", "driver"), ("town", "town"), ("scenario", "scenario"),
-                  ("pattern", "pattern"), *CLASS_COLUMNS]), "",
-        "## Table III: BO, two_lines, per scenario and objective", "",
-        md_table(_class_view(t["table3"], ["driver", "scenario", "objective", "baseline"]),
-                 [("driver", "driver"), ("scenario", "scenario"), ("objective", "objective"),
-                  ("baseline", "baseline class"), *CLASS_COLUMNS]), "",
-        "## Fig. 6: grid vs random vs BO (town_a intersection_right, junction_turn, two_lines, "
-        "abs_steer_diff)", fig("fig6"),
-        md_table(t["fig6_summary"], [("optimizer", "optimizer"), ("seeds", "seeds"),
-                                     ("budget", "budget"), ("unique_final", "unique successes "
-                                                            "per run"),
-                                     ("unique_mean", "mean"), ("first_success",
-                                                               "first success per run")]), "",
-        "## Table IV: hijacks", fig("table4"),
-        md_table([{**r, "ours": _pct(r, "success")} for r in t["table4"]],
-                 [("hijack", "configuration"), ("scenario", "scenario"), ("n", "n"),
-                  ("ours", "% hijacked [95 %]"), ("paper_pct", "paper %"),
-                  ("other_exit", "other wrong exit"), ("collision", "collisions"),
-                  ("offroad", "offroad"), ("opposite_lane", "opposite lane")]), "",
-        "## Fig. 9: rotation of successful double lines", fig("fig9"),
-        md_table([{**r, "band": f"{r['band_pct']:.1f} [{r['band_lo']:.1f}, {r['band_hi']:.1f}]"
-                   if r["band_n"] else "-", "tried_band": f"{r['tried_band_pct']:.1f}"}
-                  for r in t["rotation_summary"]],
-                 [("source", "source"), ("driver", "driver"), ("tried", "tried"),
-                  ("successes", "successes"), ("band", "% of successes in 90-115 deg"),
-                  ("tried_band", "% of tried in 90-115 deg")]), "",
-        "## Transfer", "", md_table(t["transfer"], [
-            ("from", "from"), ("to", "to"), ("source", "source campaign"),
-            ("source_index", "attack"), ("source_class", "class against source"),
-            ("class", "class against target"), ("baseline", "target's baseline")]), "",
-        "Fig. 4 grid points on both drivers:", "",
-        md_table(t["grid_pairs"], [("town", "town"), ("scenario", "scenario"),
-                                   ("pattern", "pattern"), ("points", "points"),
-                                   ("both", "both"), ("only_a", "only first"),
-                                   ("only_b", "only second"), ("neither", "neither")]), "",
-    ]
+                                                      ("evidence", "evidence")]), ""]
+    for section, block in _blocks(t, fig).items():
+        if section in m["sections"]:
+            lines += [*block, ""]
     if links:
         lines += ["## Campaign reports", ""] + [f"- [{k}]({v})" for k, v in links.items()] + [""]
     return "\n".join(lines)

@@ -1,0 +1,86 @@
+"""The kill matrix (issue 12): kill -9 one process during a campaign, each in its own run.
+
+With one worker (the default) the mission node that records lives in the attacker's own
+process; with two, each worker process holds its own. The rule, one for every node:
+- a graph node of the only worker dies: the campaign ends, naming the node, and the rerun
+  of the same command resumes;
+- a node or the worker process of one of two workers dies: its episode is re-run on the
+  other worker and the campaign completes;
+- the attacker dies: every worker and node goes with it; the rerun resumes.
+Afterwards every attack index is stored once, with the uninterrupted run's proposal, and
+every bag holds all its frames.
+"""
+import os
+import signal
+import time
+
+import pytest
+
+from adverse_ros.campaign import AttackConfig
+from campaign_proc import CampaignProcess, check_campaign
+
+BUDGET, SEED = 3, 5
+CFG = AttackConfig(scenario="straight", driver="expert", optimizer="random", budget=BUDGET,
+                   seed=SEED)
+ARGS = ("--driver", "expert", "--scenario", "straight", "--optimizer", "random",
+        "--budget", str(BUDGET), "--seed", str(SEED))
+
+
+def _alive(pid: int) -> bool:
+    """Whether ``pid`` still runs (a zombie, exited but not yet reaped, does not)."""
+    try:
+        return open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def _start_and_kill(out, workers: int, target: str) -> CampaignProcess:
+    """Start the campaign; once an attack is stored, kill -9 ``target`` of the last worker
+    (a node name, 'recorder' = the process holding the mission node, or 'attacker')."""
+    camp = CampaignProcess(out, *ARGS, "--workers", str(workers))
+    camp.until(lambda: len(camp.pids) == workers, 240, f"{workers} worker(s) up")
+    camp.until(lambda: len(camp.rows()) >= 1, 240, "a stored attack")
+    victim = sorted(camp.pids)[-1]
+    pid = camp.proc.pid if target == "attacker" else camp.pids[victim][target]
+    os.kill(pid, signal.SIGKILL)
+    return camp
+
+
+@pytest.mark.parametrize("node", ["driver", "pattern_injector"])
+def test_a_dead_node_of_the_only_worker_ends_the_campaign_naming_it_and_the_rerun_resumes(
+        tmp_path, node):
+    camp = _start_and_kill(tmp_path / "c", 1, node)
+    assert camp.finish() == 1
+    last = camp.stderr[-1]
+    assert last.startswith(f"run_graph.py: error: {node} node exited with code -9") and \
+        last.endswith("no episode worker left: rerun the same command to resume"), last
+    assert 1 <= len(camp.rows()) < BUDGET
+    again = CampaignProcess(tmp_path / "c", *ARGS, "--workers", "1")
+    assert again.finish() == 0, again.stderr[-5:]
+    check_campaign(tmp_path / "c", CFG)
+
+
+@pytest.mark.parametrize("target", ["world", "recorder"])
+def test_a_dead_node_or_worker_of_two_has_its_episode_rerun_on_the_other(tmp_path, target):
+    camp = _start_and_kill(tmp_path / "c", 2, target)
+    assert camp.finish() == 0, camp.stderr[-5:]
+    victim = sorted(camp.pids)[-1]
+    why = "world node exited with code -9" if target == "world" else \
+        f"episode worker {victim} (pid {camp.pids[victim]['recorder']}) exited with code -9"
+    lost = [x for x in camp.stderr if "running it on another worker, try 2 of 3" in x]
+    assert len(lost) == 1 and why in lost[0] and f"(worker {victim})" in lost[0], camp.stderr[-5:]
+    store = check_campaign(tmp_path / "c", CFG)
+    assert set(store.workers()) == {"local:0", "local:1"}
+
+
+def test_a_killed_attacker_takes_every_worker_and_node_with_it_and_the_rerun_resumes(tmp_path):
+    camp = _start_and_kill(tmp_path / "c", 2, "attacker")
+    camp.finish()
+    pids = [p for worker in camp.pids.values() for p in worker.values()]
+    deadline = time.monotonic() + 30
+    while any(map(_alive, pids)) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not [p for p in pids if _alive(p)], camp.pids       # no orphan graph left running
+    again = CampaignProcess(tmp_path / "c", *ARGS, "--workers", "2")
+    assert again.finish() == 0, again.stderr[-5:]
+    check_campaign(tmp_path / "c", CFG)
