@@ -19,7 +19,7 @@ import pytest
 from adverse_ros.campaign import AttackConfig
 from campaign_proc import CampaignProcess, check_campaign
 
-BUDGET, SEED = 3, 5
+BUDGET, SEED = 5, 5          # enough that both workers are busy when one is killed
 CFG = AttackConfig(scenario="straight", driver="expert", optimizer="random", budget=BUDGET,
                    seed=SEED)
 ARGS = ("--driver", "expert", "--scenario", "straight", "--optimizer", "random",
@@ -70,7 +70,15 @@ def test_a_dead_node_or_worker_of_two_has_its_episode_rerun_on_the_other(tmp_pat
     lost = [x for x in camp.stderr if "running it on another worker, try 2 of 3" in x]
     assert len(lost) == 1 and why in lost[0] and f"(worker {victim})" in lost[0], camp.stderr[-5:]
     store = check_campaign(tmp_path / "c", CFG)
-    assert set(store.workers()) == {"local:0", "local:1"}
+    # The survivor stored the lost episode (whether the victim stored one before it died
+    # depends on which worker was quicker).
+    survivor = sorted(camp.pids)[0]
+    name = lost[0].split(":", 1)[0]
+    rows = {f"attack_{r.index:04d}": r.worker for r in store.attacks()}
+    if name == "baseline":
+        assert store.baseline().worker == survivor
+    else:
+        assert rows[name] == survivor, (name, rows)
 
 
 def test_a_killed_attacker_takes_every_worker_and_node_with_it_and_the_rerun_resumes(tmp_path):
