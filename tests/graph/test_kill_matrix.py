@@ -92,3 +92,18 @@ def test_a_killed_attacker_takes_every_worker_and_node_with_it_and_the_rerun_res
     again = CampaignProcess(tmp_path / "c", *ARGS, "--workers", "2")
     assert again.finish() == 0, again.stderr[-5:]
     check_campaign(tmp_path / "c", CFG)
+
+
+def test_ctrl_c_mid_campaign_is_one_line_stops_every_node_and_the_rerun_resumes(tmp_path):
+    camp = CampaignProcess(tmp_path / "c", *ARGS, "--workers", "1")
+    camp.until(lambda: len(camp.pids) == 1, 240, "the worker up")
+    camp.until(lambda: len(camp.rows()) >= 1, 240, "a stored attack")
+    os.kill(camp.proc.pid, signal.SIGINT)                  # what Ctrl-C sends the attacker
+    assert camp.finish() == 130
+    assert camp.stderr[-1] == "run_graph.py: interrupted; every node stopped", camp.stderr[-3:]
+    assert not any("Traceback" in x for x in camp.stderr)
+    pids = [p for worker in camp.pids.values() for p in worker.values()]
+    assert not [p for p in pids if _alive(p)], camp.pids
+    again = CampaignProcess(tmp_path / "c", *ARGS, "--workers", "1")
+    assert again.finish() == 0, again.stderr[-5:]
+    check_campaign(tmp_path / "c", CFG)
