@@ -46,7 +46,7 @@ def _start_and_kill(out, workers: int, target: str) -> CampaignProcess:
     return camp
 
 
-@pytest.mark.parametrize("node", ["driver", "pattern_injector"])
+@pytest.mark.parametrize("node", ["world", "driver", "pattern_injector"])
 def test_a_dead_node_of_the_only_worker_ends_the_campaign_naming_it_and_the_rerun_resumes(
         tmp_path, node):
     camp = _start_and_kill(tmp_path / "c", 1, node)
