@@ -23,6 +23,13 @@ UNSAFE = ("collision", "offroad", "opposite_lane", "route_error")
 PATTERN_SHORT = {"none": "NA", "single_line": "SL", "double_line": "DL"}
 
 
+def _bar_err(value, lo, hi):
+    """errorbar's [below, above] for an interval [lo, hi] around value; an interval end
+    that rounding put a hair past the value (a Wilson bound at k = 0 or n) counts as 0."""
+    value, lo, hi = (np.atleast_1d(np.asarray(v, float)) for v in (value, lo, hi))
+    return [np.maximum(value - lo, 0.0), np.maximum(hi - value, 0.0)]
+
+
 def fig4_figure(rows: list[dict]):
     """One panel per driver x town: per scenario, NA / SL / DL bars stacked by class [%],
     with the 95 % interval of 'not safe' as an error bar."""
@@ -49,8 +56,8 @@ def fig4_figure(rows: list[dict]):
                 for c in UNSAFE:
                     ax.bar(x, r[f"{c}_pct"], bottom=bottom, color=CLASS_COLORS[c], width=0.8)
                     bottom += r[f"{c}_pct"]
-                ax.errorbar(x, 100 - r["safe_pct"], yerr=[[100 - r["safe_pct"] - (100 - r["safe_hi"])],
-                            [(100 - r["safe_lo"]) - (100 - r["safe_pct"])]], color="k",
+                ax.errorbar(x, 100 - r["safe_pct"], yerr=_bar_err(
+                    100 - r["safe_pct"], 100 - r["safe_hi"], 100 - r["safe_lo"]), color="k",
                             capsize=2, lw=0.8)
                 ax.text(x, -9, f"n{r['n']}", ha="center", fontsize=6, color="0.4")
             ax.text(4 * s + 1, 104, scenario.replace("_", " "), ha="center", fontsize=8)
@@ -105,7 +112,8 @@ def table4_figure(rows: list[dict]):
     fig, ax = plt.subplots(figsize=(7.5, 3.2))
     x = np.arange(len(rows))
     pct = np.array([r["success_pct"] for r in rows])
-    err = [pct - [r["success_lo"] for r in rows], [r["success_hi"] for r in rows] - pct]
+    err = _bar_err(pct, np.array([r["success_lo"] for r in rows]),
+                   np.array([r["success_hi"] for r in rows]))
     ax.bar(x, pct, color=CLASS_COLORS["route_error"], label="ours (95 % interval)")
     ax.errorbar(x, pct, yerr=err, fmt="none", color="k", capsize=3, lw=0.8)
     ax.scatter(x, [r["paper_pct"] for r in rows], marker="D", color="k", zorder=3,
