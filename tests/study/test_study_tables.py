@@ -106,3 +106,14 @@ def test_findings_and_page_from_the_stores(study):
         rows = list(csv.DictReader(f))
     assert len(rows) == 2 * 2 * 3 * 3                     # driver x town x scenario x (NA/SL/DL)
     assert (page.parent / "figures" / "fig4.png").stat().st_size > 10_000
+
+
+def test_error_bars_of_an_interval_a_hair_past_its_value_are_zero_not_negative():
+    from adverse_ros.reports.stats import wilson_interval
+    from adverse_ros.study.figures import _bar_err
+
+    lo, hi = wilson_interval(0, 15)
+    below, above = _bar_err(0.0, 100 * lo + 1e-12, 100 * hi)
+    assert below[0] == 0.0 and above[0] > 20.0
+    below, above = _bar_err([50.0, 10.0], [40.0, 10.0 + 1e-9], [60.0, 30.0])
+    assert below.tolist() == [10.0, 0.0] and above.tolist() == [10.0, 20.0]
