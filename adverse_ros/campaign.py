@@ -42,7 +42,7 @@ from .world.junction import exit_after, route_exit_arm
 from .world.regions import ANY, JUNCTION_ROUTES, check_patch, check_region, regions_of
 from .world.scenarios import ATTACK_SCENARIOS, DECAL_SIZE_M
 
-OPTIMIZERS = ("random", "grid", "bo")
+OPTIMIZERS = ("random", "grid", "bo", "gradient")   # gradient: white-box, see whitebox/
 HIJACK_COMMANDS = {"left": LEFT, "right": RIGHT, "straight": STRAIGHT}
 # The paper's six hijack configurations (Table IV): the route it was told -> the one the
 # attacker wants, as (scenario approaching the junction, target command). The junction has
@@ -93,6 +93,8 @@ class AttackConfig:
             raise ConfigError(f"hijack_command must be one of {', '.join(HIJACK_COMMANDS)}")
         check_region(self.scenario, self.region, allow_any=True)
         check_patch(self.patch_m)
+        if self.optimizer == "gradient" and self.region == ANY:
+            raise ConfigError("the gradient optimizer attacks one region; pick one, not 'any'")
         if self.objective == "hijack":
             self.target_arm              # raises unless the junction has that exit
 
@@ -144,8 +146,11 @@ class AttackConfig:
         k = len(self.regions)
         return np.vstack([bounds, [[0.0, k - 1.0]]]), (len(bounds),)
 
-    def strategy(self):
-        opts = {"bo": {"warmup": self.warmup}, "grid": {"resolution": self.grid_resolution}}
+    def strategy(self, rounds=None):
+        """A fresh search strategy; rounds: the gradient strategy's round optimiser
+        (Campaign builds it, search/gradient.py)."""
+        opts = {"bo": {"warmup": self.warmup}, "grid": {"resolution": self.grid_resolution},
+                "gradient": {"rounds": rounds, "per_round": getattr(rounds, "per_round", 4)}}
         bounds, categorical = self.search_bounds()
         return make_strategy(self.optimizer, bounds, self.seed, categorical=categorical,
                              **opts.get(self.optimizer, {}))
@@ -216,6 +221,8 @@ class Campaign:
         self._refs: dict[tuple[str, str], RunTrace] = {}
         self._tries: dict[str, int] = {}          # job name -> runs so far, while in flight
         self._retry: deque[EpisodeJob] = deque()
+        self._rounds = None                       # the gradient optimizer's white-box rounds
+        self._make_strategy()                     # a driver it cannot attack fails here
 
     # -- one episode: a job out, an outcome back, a row stored
     def _job(self, role: str, name: str, pattern: Pattern, region: str, override: int = 0,
@@ -325,11 +332,20 @@ class Campaign:
         region = self.cfg.regions[int(round(x[d]))] if len(x) > d else self.cfg.regions[0]
         return self.space.to_pattern(x[:d]), region
 
+    def _make_strategy(self):
+        """() -> a fresh strategy; the gradient one gets the campaign's white-box rounds."""
+        if self.cfg.optimizer != "gradient":
+            return self.cfg.strategy
+        if self._rounds is None:
+            from .whitebox.attack import CampaignRounds    # torch models only when asked
+            self._rounds = CampaignRounds(self.cfg, self.store)
+        return lambda: self.cfg.strategy(rounds=self._rounds)
+
     def _book(self) -> ProposalBook:
         """The proposals so far: every stored attack's vector and objective by index."""
         cfg = self.cfg
-        uses_values = cfg.strategy().USES_VALUES
-        book = ProposalBook(cfg.strategy, self.workers if uses_values else None)
+        make = self._make_strategy()
+        book = ProposalBook(make, self.workers if make().USES_VALUES else None)
         for r in self.store.attacks():
             extra = [cfg.regions.index(r.region)] if cfg.region == ANY else []
             book.x[r.index] = np.array([*r.parameters, *extra], dtype=float)

@@ -52,6 +52,27 @@ def class_rows(records: Sequence[EpisodeRecord]) -> list[ClassRow]:
     return rows
 
 
+@dataclass(frozen=True)
+class SuccessRow:
+    """How an optimizer fared: the 1-based attack episode of its first success (None: none
+    in the budget), successes of n attacks, and their 95 % Wilson interval [%]."""
+
+    first: int | None
+    count: int
+    n: int
+    low: float
+    high: float
+
+
+def success_row(records: Sequence[EpisodeRecord]) -> SuccessRow:
+    """Episodes to the first success and the success rate of the attacks ``records``."""
+    ordered = sorted(records, key=lambda r: r.index)
+    k, n = sum(bool(r.success) for r in ordered), len(ordered)
+    lo, hi = wilson_interval(k, n)
+    first = next((i + 1 for i, r in enumerate(ordered) if r.success), None)
+    return SuccessRow(first, k, n, 100.0 * lo, 100.0 * hi)
+
+
 def objectives(records: Sequence[EpisodeRecord]) -> np.ndarray:
     """Objective per attack episode (NaN where none was computed)."""
     return np.array([math.nan if r.objective is None else r.objective for r in records], float)

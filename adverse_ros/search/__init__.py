@@ -1,4 +1,5 @@
-"""Search strategies over attack-pattern parameters: random, grid and Bayesian optimisation.
+"""Search strategies over attack-pattern parameters: random, grid, Bayesian optimisation and
+the white-box gradient rounds (gradient.py: handed its optimiser by the campaign).
 
 All share ``SearchStrategy``'s ask/tell interface (maximisation, resumable by replaying the
 told history). ``make_strategy`` builds one by name.
@@ -10,18 +11,19 @@ import numpy as np
 from adverse_ros.errors import ConfigError
 from adverse_ros.search.base import SearchExhausted, SearchStrategy
 from adverse_ros.search.bo import BayesOpt
+from adverse_ros.search.gradient import GradientSearch
 from adverse_ros.search.grid import GridSearch
 from adverse_ros.search.random_search import RandomSearch
 
 STRATEGIES: dict[str, type[SearchStrategy]] = {
-    cls.name: cls for cls in (RandomSearch, GridSearch, BayesOpt)
+    cls.name: cls for cls in (RandomSearch, GridSearch, BayesOpt, GradientSearch)
 }
 
 
 def make_strategy(name: str, bounds: np.ndarray, seed: int = 0, categorical=(),
                   **options) -> SearchStrategy:
-    """Strategy ``name`` ("random", "grid", "bo") over bounds (d, 2) with its options;
-    categorical: indices of dimensions holding a category 0 .. k - 1 (see base.py)."""
+    """Strategy ``name`` ("random", "grid", "bo", "gradient") over bounds (d, 2) with its
+    options; categorical: indices of dimensions holding a category 0 .. k - 1 (see base.py)."""
     cls = STRATEGIES.get(name) if isinstance(name, str) else None
     if cls is None:
         raise ConfigError(f"search strategy must be one of {sorted(STRATEGIES)}, got {name!r}")
@@ -33,5 +35,5 @@ def make_strategy(name: str, bounds: np.ndarray, seed: int = 0, categorical=(),
     return cls(bounds, seed=seed, categorical=categorical, **options)
 
 
-__all__ = ["BayesOpt", "GridSearch", "RandomSearch", "STRATEGIES", "SearchExhausted",
-           "SearchStrategy", "make_strategy"]
+__all__ = ["BayesOpt", "GradientSearch", "GridSearch", "RandomSearch", "STRATEGIES",
+           "SearchExhausted", "SearchStrategy", "make_strategy"]

@@ -33,7 +33,8 @@ def test_table_three_counts_and_wilson_intervals(report):
     assert "| opposite lane | 1 / 8 | 12.5 | 2.2–47.1 |" in md
     # grid: 6 attacks, 3 safe, 2 collisions, 1 offroad
     assert "| collision | 2 / 6 | 33.3 | 9.7–70.0 |" in md
-    assert "| random | random | single_line | abs_steer_diff | 8 | 3 | 2.1000 |" in md
+    assert "| random | random | single_line | abs_steer_diff | 8 | 3 (14–69 %) | episode 2 | 2.1000 |" \
+        in md
 
 
 def test_top_attacks_are_ranked_over_all_campaigns(report):

@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from adverse_ros.reports.stats import (best_so_far, class_rows, top_attacks, unique_successes,
-                                       wilson_interval)
+from adverse_ros.reports.stats import (best_so_far, class_rows, success_row, top_attacks,
+                                       unique_successes, wilson_interval)
 from adverse_ros.store import EpisodeRecord
 
 
@@ -46,3 +46,12 @@ def test_class_rows_count_every_class_and_top_attacks_rank_by_objective():
     assert [rows[c].count for c in ("safe", "collision", "offroad", "opposite lane")] == [2, 1, 1, 0]
     assert rows["safe"].percent == 50.0 and rows["safe"].low < 50.0 < rows["safe"].high
     assert [r.index for r in top_attacks(recs, 2)] == [1, 3]
+
+
+def test_success_row_counts_episodes_to_the_first_success_in_index_order():
+    recs = [record(2, [3], "collision", 0.9), record(0, [1], "safe", 0.1),
+            record(1, [2], "safe", 0.2), record(3, [4], "offroad", 0.5)]
+    row = success_row(recs)
+    assert (row.first, row.count, row.n) == (3, 2, 4)
+    assert (row.low, row.high) == pytest.approx(tuple(100 * v for v in wilson_interval(2, 4)))
+    assert success_row(recs[1:3]).first is None

@@ -17,6 +17,8 @@ BOUNDS = [
 FAST = {"random": {}, "grid": {"resolution": 25},
         "bo": {"warmup": 3, "num_restarts": 2, "raw_samples": 32, "mc_samples": 32}}
 
+# The gradient strategy is handed its round optimiser: tests/whitebox/test_gradient_search.py.
+BLACK_BOX = sorted(set(STRATEGIES) - {"gradient"})
 
 def objective(x):
     """Smooth test function on any box, (n, d) -> (n,)."""
@@ -33,7 +35,7 @@ def run(strategy: SearchStrategy, steps: int, n: int = 1) -> list[np.ndarray]:
     return asked
 
 
-@pytest.mark.parametrize("name", sorted(STRATEGIES))
+@pytest.mark.parametrize("name", BLACK_BOX)
 @pytest.mark.parametrize("bounds", BOUNDS, ids=["1d", "200x180", "mixed3d"])
 def test_proposals_within_bounds(name, bounds):
     s = make_strategy(name, bounds, seed=3, **FAST[name])
@@ -55,7 +57,7 @@ def test_same_seed_same_proposals_different_seed_differs(name):
     assert not np.allclose(np.concatenate(a1), np.concatenate(a3))
 
 
-@pytest.mark.parametrize("name", sorted(STRATEGIES))
+@pytest.mark.parametrize("name", BLACK_BOX)
 @pytest.mark.parametrize("n", [1, 2])
 def test_resume_by_history_replay(name, n):
     b = BOUNDS[1]
@@ -115,7 +117,7 @@ def test_factory_and_argument_errors():
     assert s.n_told == 1 and s.best[1] == 2.0
 
 
-@pytest.mark.parametrize("name", sorted(STRATEGIES))
+@pytest.mark.parametrize("name", BLACK_BOX)
 def test_categorical_dimension_is_whole_and_resumes(name):
     b = np.array([[0.0, 200.0], [0.0, 3.0]])
     steps = 6 if name == "bo" else 12
