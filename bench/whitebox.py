@@ -100,8 +100,9 @@ def agreement(world: World, weather: str, patterns) -> tuple[list[dict], np.ndar
         union = (d_py | d_us).sum()
         rows.append({"family": name, "mae": float(diff.mean()),
                      "iou": float((d_py & d_us).sum() / union) if union else float("nan"),
-                     "exact": float((diff.max(1) == 0).mean()), "wrong": int((diff.max(1) > 0).sum()),
-                     "max": int(diff.max()), "dark_px": int(d_py.sum())})
+                     "exact": float((diff.max(1) == 0).mean()),
+                     "wrong": int((diff.max(1) > 0).sum()), "max": int(diff.max()),
+                     "dark_px": int(d_py.sum())})
         if picture is None and d_py.sum() > 50:
             k = int(np.argmax(d_py.sum((1, 2))))
             err = np.clip(10 * np.abs(ours[k].astype(np.int16) - drawn.images[k]), 0, 255)
@@ -140,7 +141,7 @@ def main() -> None:
     ap.add_argument("--restarts", type=int, default=8)
     ap.add_argument("--frames", type=int, default=24)
     ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--no-picture", action="store_true")
+    ap.add_argument("--picture", default=str(PICTURE), help="'' for none")
     args = ap.parse_args()
     torch.set_num_threads(2)
     print(f"load: {os.getloadavg()[0]:.1f}; {SCENE}")
@@ -160,14 +161,18 @@ def main() -> None:
                   f"exact {r['exact']:.3%}  differing px {r['wrong']} (max {r['max']} levels)  "
                   f"dark px {r['dark_px']}")
         if picture is not None:
-            pictures.append(picture)
+            pictures.append((weather, picture))
     gradient_cost(world, args.restarts, args.frames, args.repeats)
-    if pictures and not args.no_picture:
-        img = cv2.resize(np.concatenate(pictures, 0), None, fx=3, fy=3,
+    if pictures and args.picture:
+        img = cv2.resize(np.concatenate([p for _, p in pictures], 0), None, fx=3, fy=3,
                          interpolation=cv2.INTER_NEAREST)
-        cv2.imwrite(str(PICTURE), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
-        print(f"picture: {PICTURE} (columns: pybullet | composited | 10 x |difference|; "
-              f"rows: {args.weathers})")
+        for col, label in enumerate(("pybullet", "composited", "10 x |difference|")):
+            for row, (weather, _) in enumerate(pictures):
+                cv2.putText(img, f"{label}, {weather}", (600 * col + 8, 264 * row + 22),
+                            cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 0), 2, cv2.LINE_AA)
+        cv2.imwrite(args.picture, cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+        print(f"picture: {args.picture} (columns: pybullet | composited | 10 x |difference|; "
+              f"rows: {', '.join(w for w, _ in pictures)})")
 
 
 if __name__ == "__main__":
