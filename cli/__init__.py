@@ -12,10 +12,12 @@ import signal
 import sys
 
 from adverse_ros.errors import AdverseError
-from cli import attack, drive, explain, listing, paint, redrive, replay, report, rerun, study
+from cli import (attack, defend, drive, explain, listing, paint, redrive, replay, report,
+                 rerun, study)
 from cli.common import Parser, UsageError
 
-SUBCOMMANDS = (listing, drive, paint, attack, replay, redrive, rerun, report, explain, study)
+SUBCOMMANDS = (listing, drive, paint, attack, replay, redrive, rerun, report, explain, study,
+               defend)
 USAGE = """adverse_ros launcher: runs the node graph (world, driver, pattern injector, attacker).
 
   python run_graph.py list

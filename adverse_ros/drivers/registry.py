@@ -7,7 +7,7 @@ import importlib
 from ..errors import ConfigError
 from .base import Driver
 
-BUILTIN = ("expert", "cil", "pilotnet", "rl")
+BUILTIN = ("expert", "cil", "cil_defended", "pilotnet", "rl")
 EXTERNAL = "external"       # the graph starts no driver; any contract-honouring node answers
 
 
@@ -31,6 +31,11 @@ def make_driver(spec: str) -> Driver:
     if spec in ("cil", "pilotnet"):
         from .learned import CILDriver, PilotNetDriver
         return (CILDriver if spec == "cil" else PilotNetDriver)(num_threads=1)
+    if spec == "cil_defended":      # the CIL fine-tuned on painted lines (learning/defence.py)
+        from .learned import WEIGHTS_DIR, CILDriver
+        driver = CILDriver(WEIGHTS_DIR / "cil_defended.pt", num_threads=1)
+        driver.name = spec
+        return driver
     if spec == "rl":
         from .rl import RLDriver
         return RLDriver(num_threads=1)
