@@ -4,6 +4,7 @@
     world                     never imports drivers, learning, the campaign or the ROS parts
     drivers                   never imports world or learning
     learning                  above world and drivers
+    whitebox                  above world and drivers; world, drivers and search never import it
     rosio -> nodes -> cli     the ROS glue never imports nodes or cli; nodes never import cli
 """
 import ast
@@ -78,9 +79,11 @@ FORBIDDEN = {
     "adverse_ros": ("rosio", "nodes", "cli"),
     "adverse_ros.world": ("adverse_ros.drivers", "adverse_ros.learning", "adverse_ros.campaign",
                           "adverse_ros.store", "adverse_ros.replay", "adverse_ros.reports",
-                          "adverse_ros.episode"),
-    "adverse_ros.drivers": ("adverse_ros.world", "adverse_ros.learning", "adverse_ros.campaign"),
-    "adverse_ros.search": ("adverse_ros.world", "adverse_ros.drivers", "adverse_ros.campaign"),
+                          "adverse_ros.episode", "adverse_ros.whitebox"),
+    "adverse_ros.drivers": ("adverse_ros.world", "adverse_ros.learning", "adverse_ros.campaign",
+                            "adverse_ros.whitebox"),
+    "adverse_ros.search": ("adverse_ros.world", "adverse_ros.drivers", "adverse_ros.campaign",
+                           "adverse_ros.whitebox"),
     "rosio": ("nodes", "cli"),
     "nodes": ("cli",),
 }
