@@ -16,6 +16,7 @@ from conftest import mission
 
 SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
 MESSAGE_DATA = 0x01          # server -> client binary opcode
+MATCH_S = 60.0               # bound on the bridge's matching (warm-up drives)
 
 
 def free_port() -> int:
@@ -82,10 +83,15 @@ def test_bridge_serves_the_camera_in_ros2_encoding_during_a_drive(tmp_path):
             got, stop = {}, threading.Event()
             reader = threading.Thread(target=collect, args=(ws, got, stop), daemon=True)
             reader.start()
-            # A first episode only lets the bridge's readers match the world's writers: frames
-            # published before that are lost by design, and a short drive on a quick machine
-            # was once over before discovery (0 frames). The second one is the one checked.
-            client.run("straight", "town_a", "clear_noon", 0, max_frames=30)
+            # Short drives until the bridge forwards both topics (bounded): frames published
+            # before its readers match the graph's writers are lost by design, and matching a
+            # newly started node took several seconds at times (Fast DDS re-announces a
+            # participant every few seconds), in the full suite and in CI: a whole drive came
+            # back with no frames, or no controls. The drive after that is the one checked.
+            deadline = time.monotonic() + MATCH_S
+            while not (got.get(1) and got.get(2)):
+                assert time.monotonic() < deadline, f"bridge forwarded {sorted(got)} in {MATCH_S} s"
+                client.run("straight", "town_a", "clear_noon", 0, max_frames=30)
             got.clear()
             summary = client.run("straight", "town_a", "clear_noon", 0)
             deadline = time.monotonic() + 20
@@ -98,7 +104,8 @@ def test_bridge_serves_the_camera_in_ros2_encoding_during_a_drive(tmp_path):
     frames = [deserialize_message(p, Image) for p in got.get(1, [])]
     # Best effort by design (a viewer never holds up the lockstep): on a loaded 2-core machine
     # a quarter of the frames has been seen to arrive; at rest nearly all do.
-    assert len(frames) >= 10 and summary["frames"] > 20
+    assert len(frames) >= 10 and summary["frames"] > 20, (
+        {k: len(v) for k, v in got.items()}, graph.domain, port, graph.log_dir)
     for f in frames:
         assert (f.width, f.height, f.encoding) == (200, 88, "rgb8")
         img = decode_image(f.encoding, f.height, f.width, f.data)

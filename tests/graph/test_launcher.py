@@ -45,18 +45,26 @@ with Graph() as graph:
     rclpy.try_shutdown()
 '''
 
-# A launcher that prints its domain and its node's pid once the node is importing rclpy
-# (so past arming its parent-death signal), then waits to be killed.
+# A launcher that prints its domain and its node's pid once the node catches SIGTERM (so it
+# is past arming its parent-death signal, and a stopped node holds that signal pending: with
+# the default action a SIGTERM kills even a stopped process, which made this test flaky when
+# it stopped the node while it was still importing rclpy), then waits to be killed.
 KILLED = r'''
-import time
+import signal, time
 from pathlib import Path
 from cli.launcher import Graph
+
+def catches_sigterm(pid):
+    caught = [l for l in Path(f"/proc/{pid}/status").read_text().splitlines()
+              if l.startswith("SigCgt:")]
+    return bool(int(caught[0].split()[1], 16) >> (signal.SIGTERM - 1) & 1)
+
 graph = Graph().__enter__()
 proc = graph.start("pattern_injector_node")
 deadline = time.monotonic() + 60
-while "rclpy" not in Path(f"/proc/{proc.pid}/maps").read_text() and time.monotonic() < deadline:
+while not catches_sigterm(proc.pid) and time.monotonic() < deadline:
     time.sleep(0.05)
-print(graph.domain, proc.pid, flush=True)
+print(graph.domain, proc.pid, graph.log_dir, flush=True)
 time.sleep(120)
 '''
 
@@ -75,6 +83,12 @@ def _gone(pid: int) -> bool:
     except FileNotFoundError:
         return True
     return "\nState:\tZ" in state
+
+
+def _log_tail(folder: Path) -> str:
+    """The last lines of every node log in ``folder`` (for a failure message)."""
+    return " | ".join(f"{f.name}: {' / '.join(f.read_text().splitlines()[-3:])}"
+                      for f in sorted(folder.glob("*.log")))
 
 
 def _script(tmp_path, name: str, text: str, env=None) -> subprocess.Popen:
@@ -170,11 +184,12 @@ def test_nodes_die_with_a_killed_launcher_and_hold_its_domain_until_then(no_doma
     script = _script(tmp_path, "launcher", KILLED)
     node = None
     try:
-        domain, node = map(int, _line(script, 60).split())
+        domain, node, logs = _line(script, 60).split()
+        domain, node = int(domain), int(node)
         os.kill(node, signal.SIGSTOP)         # the node can't act on its parent-death signal
         script.kill()
         script.wait(10)
-        assert not _gone(node)
+        assert not _gone(node), _log_tail(Path(logs))
         assert _lock_file(domain, fcntl.LOCK_EX) is None     # the live node holds the domain
         os.kill(node, signal.SIGCONT)
         deadline = time.monotonic() + 30
