@@ -12,6 +12,7 @@ from rosio.topics import RECORDED, msgtype
 
 
 MATCH_WAIT_S = 10.0
+MATCH_GRACE_S = 1.0       # for the writers to learn of the readers too (matching is two-way)
 
 
 class Recorder:
@@ -33,6 +34,11 @@ class Recorder:
         deadline = time.monotonic() + timeout_s
         while not self.waited and time.monotonic() < deadline:
             if all(self.subs[t].get_publisher_count() > 0 for t in (*PER_FRAME_TOPICS, SUMMARY)):
+                # A reader counts a writer as soon as it discovered it; the writer sends only
+                # once it discovered the reader in turn (a first bag lost 2 of 91 controls).
+                grace = time.monotonic() + MATCH_GRACE_S
+                while time.monotonic() < grace:
+                    self.executor.spin_once(timeout_sec=0.02)
                 break
             self.executor.spin_once(timeout_sec=0.02)
         self.waited = True
