@@ -1,5 +1,6 @@
 """Graph tests start real node processes on a private ROS domain; every wait is bounded."""
 import contextlib
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -36,6 +37,14 @@ def mission(driver: str | None = "expert", injector: bool = False, **world_param
 def run_graph(*args, timeout=120) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, str(REPO / "run_graph.py"), *args], cwd=REPO,
                           capture_output=True, text=True, timeout=timeout)
+
+
+def drive_json(driver: str, scenario: str, town: str) -> dict:
+    """``run_graph.py drive --json`` of one episode; its summary (the run must succeed)."""
+    r = run_graph("drive", "--scenario", scenario, "--town", town, "--driver", driver,
+                  "--json", timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return json.loads(r.stdout.strip().splitlines()[-1])
 
 
 @pytest.fixture

@@ -5,7 +5,7 @@ import os
 import subprocess
 import sys
 
-from conftest import REPO, run_graph
+from conftest import REPO, drive_json, run_graph
 
 # Imported by every process of the graph (on PYTHONPATH); only the driver node stalls 1.5 s
 # after each subscription it creates, as a loaded machine can stall it.
@@ -23,10 +23,7 @@ if any(a.endswith("driver_node") for a in sys.argv):
 
 
 def test_rl_drives_right_turn_in_the_test_town_through_the_graph():
-    r = run_graph("drive", "--scenario", "right_turn", "--town", "town_b", "--driver", "rl",
-                  "--json", timeout=300)
-    assert r.returncode == 0, r.stderr[-2000:]
-    s = json.loads(r.stdout.strip().splitlines()[-1])
+    s = drive_json("rl", "right_turn", "town_b")
     assert s["driver"] == "rl"
     assert (s["termination"], s["infraction_class"]) == ("goal", "safe")
 
