@@ -8,7 +8,6 @@ from adverse_ros.drivers.expert import ExpertDriver
 from adverse_ros.episode import run_episode
 from adverse_ros.errors import ConfigError
 from adverse_ros.world.metrics import Infractions
-from adverse_ros.world.simulator import World
 
 CLEAN = Infractions()
 L = 100.0                                    # [m] route length of the hand-made episodes
@@ -83,13 +82,6 @@ def test_mismatched_inputs_are_refused():
         driving_score([0.0, 1.0], L, [CLEAN])
     with pytest.raises(ConfigError, match="route_length_m"):
         driving_score([], 0.0, [])
-
-
-@pytest.fixture(scope="module")
-def world():
-    w = World()
-    yield w
-    w.close()
 
 
 SCORE_KEYS = ("route_completion", "infraction_penalty", "driving_score")

@@ -12,11 +12,7 @@ from pathlib import Path
 
 from ..errors import WeightsError
 from .learned import WEIGHTS_DIR
-from .registry import VARIANTS
-
-# name -> (architecture, weights file) of every built-in driver that has weights
-WEIGHTS = {"cil": ("cil", "cil.pt"), "pilotnet": ("pilotnet", "pilotnet.pt"),
-           "rl": ("rl", "rl.pt"), **VARIANTS}
+from .registry import WEIGHTS
 _TRAINING_KEYS = ("n_episodes", "n_train", "n_val", "frames", "val_frames", "frames_per_command",
                   "towns", "weathers", "epochs_run", "best_epoch", "stopped", "seconds",
                   "samples_per_s", "batch_size", "lr0", "loss", "seed")

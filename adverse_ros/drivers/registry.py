@@ -13,6 +13,9 @@ VARIANTS = {
     "cil_corners": ("cil", "cil_corners.pt"),      # trained in town_a and town01 (CARLA's corners)
 }
 BUILTIN = ("expert", "cil", "pilotnet", "rl", *VARIANTS)
+# Every built-in driver with weights: name -> (architecture, file in weights/).
+WEIGHTS = {"cil": ("cil", "cil.pt"), "pilotnet": ("pilotnet", "pilotnet.pt"), "rl": ("rl", "rl.pt"),
+           **VARIANTS}
 EXTERNAL = "external"       # the graph starts no driver; any contract-honouring node answers
 
 

@@ -8,12 +8,12 @@ import torch
 from adverse_ros.contract import LANE_FOLLOW, LEFT, Observation
 from adverse_ros.drivers.learned import CILDriver, PilotNetDriver
 from adverse_ros.drivers.models import load_weights
-from adverse_ros.drivers.registry import VARIANTS
+from adverse_ros.drivers.registry import WEIGHTS as DRIVER_WEIGHTS
 
 WEIGHTS = Path(__file__).resolve().parents[2] / "weights"
 
 
-SHIPPED = {"cil": ("cil", "cil.pt"), "pilotnet": ("pilotnet", "pilotnet.pt"), **VARIANTS}
+SHIPPED = {name: w for name, w in DRIVER_WEIGHTS.items() if w[0] != "rl"}   # rl: tests/learning
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED))
