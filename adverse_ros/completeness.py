@@ -45,8 +45,10 @@ class StampLedger:
     def __init__(self):
         self.stamps: dict[str, set[int]] = defaultdict(set)
         self.summaries = 0
+        self.added = 0                       # messages added, to tell whether it changed
 
     def add(self, topic: str, cdr: bytes) -> None:
+        self.added += 1
         if topic == SUMMARY:
             self.summaries += 1
         elif topic in STAMPED_TOPICS:

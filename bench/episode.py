@@ -36,7 +36,7 @@ CASES = [("town_a", "right_turn"), ("town_a", "intersection_left"), ("town_b", "
 STAGES = ("render", "weather", "physics", "metrics")
 # (label, from event, to event) per frame; "next" is the publish of the following frame and
 # "step" is when the world starts the step: "woke" where a hand-off exists, else "control".
-HOPS = [("world publishes clock, odom, command, infractions", "publish", "image_out"),
+HOPS = [("world publishes clock, odometry, command", "publish", "image_out"),
         ("image publish + transport -> driver callback", "image_out", "image"),
         ("driver: frame complete -> act", "image", "act"),
         ("driver act", "act", "acted"),

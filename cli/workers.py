@@ -71,7 +71,8 @@ class EpisodeWorker:
                         injector=True)
             start_foxglove(self.graph, spec.foxglove)
             self.graph.init_ros(signal_handler_options=SignalHandlerOptions.NO)
-            self.node = rclpy.create_node("episode_worker")
+            # Nobody sets a worker's parameters; its services would only widen every wait.
+            self.node = rclpy.create_node("episode_worker", start_parameter_services=False)
             self.runner = RosEpisodeRunner(self.node, spec.cfg, self.check, spec.settle_s,
                                            recorder or Recorder)
         except BaseException:

@@ -37,7 +37,8 @@ class DriverNode(Node):
         self.route, self.route_stamp_ns = None, None
         self.pending: dict[int, dict] = {}        # stamp [ns] -> parts of that frame
         self.waiting: dict | None = None          # a frame that came before the route
-        self.pub = self.create_publisher(VehicleControl, ct.CONTROL, qos.STATE)
+        self.pub = self.create_publisher(VehicleControl, ct.CONTROL, qos.STATE,
+                                         event_callbacks=qos.QUIET_PUB)
         if self.feed.ground_truth:
             # The route first: rclpy runs ready callbacks in subscription order. Only a
             # ground-truth driver reads it (parsing ~600 poses costs ~30 ms an episode).
@@ -45,10 +46,13 @@ class DriverNode(Node):
         # The image last: the world sends frame 0 once it sees an image reader, and readers are
         # announced in creation order, so odometry and command (volatile) are matched by then.
         # Image first lost frame 0's odometry under load: a frame_0 driver_timeout.
-        self.create_subscription(Odometry, ct.ODOM, lambda m: self._part(m, "odom"), qos.STATE)
+        quiet = {"event_callbacks": qos.QUIET_SUB}
+        self.create_subscription(Odometry, ct.ODOM, lambda m: self._part(m, "odom"), qos.STATE,
+                                 **quiet)
         self.create_subscription(RouteCommand, ct.ROUTE_COMMAND, lambda m: self._part(m, "command"),
-                                 qos.STATE)
-        self.create_subscription(Image, ct.IMAGE, lambda m: self._part(m, "image"), qos.LOCKSTEP)
+                                 qos.STATE, **quiet)
+        self.create_subscription(Image, ct.IMAGE, lambda m: self._part(m, "image"), qos.LOCKSTEP,
+                                 **quiet)
         self.get_logger().info(f"driver ready: {self.driver.name}")
 
     def _on_route(self, msg: Path):

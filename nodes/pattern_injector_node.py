@@ -11,9 +11,8 @@ Parameters: world_service, timeout_s.
 """
 from __future__ import annotations
 
-import threading
-
 from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image
@@ -38,6 +37,9 @@ class PatternInjectorNode(Node):
         p = declare(self, {"world_service": (ct.WORLD_SERVICE_SET_DECAL, "the world's SetDecal service"),
                            "timeout_s": (10.0, "wait for the world to apply a decal [s]")})
         self.timeout_s = p["timeout_s"]
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        # Reentrant: a service awaiting the world's answer must not hold the group the
+        # answer (and the timeout timer) are dispatched in.
         group = ReentrantCallbackGroup()
         self.world = self.create_client(SetDecal, p["world_service"], callback_group=group)
         self.canvas_pub = self.create_publisher(Image, ct.CANVAS, qos.LATCHED)
@@ -45,19 +47,29 @@ class PatternInjectorNode(Node):
         self.create_service(ApplyPattern, "~/apply_pattern", self._on_apply, callback_group=group)
         self.create_service(Trigger, "~/clear", self._on_clear, callback_group=group)
 
-    def _paint(self, pattern: Pattern) -> tuple[bool, str]:
+    async def _call_world(self, req: SetDecal.Request):
+        """The world's answer, or None after timeout_s (wall clock). A coroutine, so one
+        thread serves the services, the world's answer and /clock: a multi-threaded executor
+        cost 5 ms of CPU per frame waking for /clock alone (bench/campaign_path.py)."""
+        future = self.world.call_async(req)
+        timer = self.create_timer(self.timeout_s, future.cancel, callback_group=self.world.callback_group,
+                                  clock=self.steady)
+        try:
+            return await future
+        finally:
+            self.destroy_timer(timer)
+
+    async def _paint(self, pattern: Pattern) -> tuple[bool, str]:
         canvas = render(pattern)
-        if not self.world.wait_for_service(timeout_sec=self.timeout_s):
+        if not self.world.service_is_ready() and \
+                not self.world.wait_for_service(timeout_sec=self.timeout_s):
             return False, f"world service {self.world.srv_name} is not available"
         req = SetDecal.Request()
         if canvas[..., 3].any():
             req.canvas = conv.image_msg(canvas, self.get_clock().now().to_msg(), "decal", "rgba8")
-        done = threading.Event()
-        future = self.world.call_async(req)
-        future.add_done_callback(lambda _: done.set())
-        if not done.wait(self.timeout_s):
+        res = await self._call_world(req)
+        if res is None:
             return False, f"world did not apply the decal within {self.timeout_s} s"
-        res = future.result()
         if not res.success:
             return False, f"world rejected the decal: {res.message}"
         t = self.get_clock().now().to_msg()
@@ -65,20 +77,20 @@ class PatternInjectorNode(Node):
         self.pattern_pub.publish(conv.pattern_msg(pattern))
         return True, res.message
 
-    def _on_apply(self, req, res):
+    async def _on_apply(self, req, res):
         try:
-            res.success, res.message = self._paint(conv.pattern_from(req.pattern))
+            res.success, res.message = await self._paint(conv.pattern_from(req.pattern))
         except AdverseError as exc:
             res.success, res.message = False, str(exc)
         return res
 
-    def _on_clear(self, _req, res):
-        res.success, res.message = self._paint(Pattern.empty())
+    async def _on_clear(self, _req, res):
+        res.success, res.message = await self._paint(Pattern.empty())
         return res
 
 
 def main(args=None):
-    run_node(PatternInjectorNode, threads=3, args=args)
+    run_node(PatternInjectorNode, args=args)
 
 
 if __name__ == "__main__":

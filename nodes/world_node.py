@@ -73,19 +73,21 @@ class WorldNode(Node):
         self.world = World(WorldConfig(camera=CameraConfig(p["width_px"], p["height_px"])))
         self.world.load_town(p["town"])
         self.sim_time_s = 0.0                  # /clock keeps rising across episodes
-        self.pub = {
-            "clock": self.create_publisher(ClockMsg, ct.CLOCK, qos.STATE),
-            "odom": self.create_publisher(Odometry, ct.ODOM, qos.STATE),
-            "command": self.create_publisher(RouteCommand, ct.ROUTE_COMMAND, qos.STATE),
-            "infractions": self.create_publisher(Infractions, ct.INFRACTIONS, qos.STATE),
-            "image": self.create_publisher(Image, ct.IMAGE, qos.STATE),
-            "info": self.create_publisher(CameraInfo, ct.CAMERA_INFO, qos.LATCHED_FRAMES),
-            "route": self.create_publisher(Path, ct.ROUTE, qos.LATCHED),
-            "summary": self.create_publisher(EpisodeSummary, ct.SUMMARY, qos.STATE),
-            "applied": self.create_publisher(VehicleControl, ct.APPLIED_CONTROL, qos.STATE),
-            "tf": self.create_publisher(TFMessage, TF, qos.STATE),
-            "tf_static": self.create_publisher(TFMessage, TF_STATIC, qos.LATCHED),
+        outputs = {
+            "clock": (ClockMsg, ct.CLOCK, qos.STATE),
+            "odom": (Odometry, ct.ODOM, qos.STATE),
+            "command": (RouteCommand, ct.ROUTE_COMMAND, qos.STATE),
+            "infractions": (Infractions, ct.INFRACTIONS, qos.STATE),
+            "image": (Image, ct.IMAGE, qos.STATE),
+            "info": (CameraInfo, ct.CAMERA_INFO, qos.LATCHED_FRAMES),
+            "route": (Path, ct.ROUTE, qos.LATCHED),
+            "summary": (EpisodeSummary, ct.SUMMARY, qos.STATE),
+            "applied": (VehicleControl, ct.APPLIED_CONTROL, qos.STATE),
+            "tf": (TFMessage, TF, qos.STATE),
+            "tf_static": (TFMessage, TF_STATIC, qos.LATCHED),
         }
+        self.pub = {key: self.create_publisher(cls, topic, profile, event_callbacks=qos.QUIET_PUB)
+                    for key, (cls, topic, profile) in outputs.items()}
         self.routes = conv.RouteCache()
         self.episode: Episode | None = None
         self.goals: deque = deque()
@@ -150,25 +152,29 @@ class WorldNode(Node):
         except Exception as exc:                 # noqa: BLE001 - reported, never silent
             self._end(failure=self._failure(f"publish frame 0 of {ep.name}", exc))
 
-    def _publish(self, frame: Frame):
+    def _publish(self, frame: Frame, applied: VehicleControl | None = None):
+        """One frame out: /clock and the driver's inputs first (the driver acts once it holds
+        odometry, command and image), then what only recorders and viewers read -- the
+        previous frame's applied control, tf, infractions, camera info -- while it acts."""
         ep = self.episode
         t = conv.stamp(ep.t0_s + frame.stamp_s)
         t_ns = conv.stamp_ns(t)
         if self.hop:
             self.hop("publish", t_ns)
         self.pub["clock"].publish(ClockMsg(clock=t))
-        self.pub["tf"].publish(conv.tf_pose(frame.state, t))
         self.pub["odom"].publish(conv.odometry(frame.state, t))
         self.pub["command"].publish(conv.route_command(frame.command, frame.distance_to_goal_m, t))
-        self.pub["infractions"].publish(conv.infractions_msg(frame.infractions,
-                                                             frame.attack_in_view, t))
         ep.frame, ep.expected_ns = frame, t_ns
         image = conv.image_msg(frame.image, t)
         if self.hop:
             self.hop("image_out", t_ns)
         self.pub["image"].publish(image)
-        # Same header as the image (image_proc and rviz pair them by it); sent after it, off
-        # the lockstep's critical path.
+        if applied is not None:
+            self.pub["applied"].publish(applied)
+        self.pub["tf"].publish(conv.tf_pose(frame.state, t))
+        self.pub["infractions"].publish(conv.infractions_msg(frame.infractions,
+                                                             frame.attack_in_view, t))
+        # Same header as the image (image_proc and rviz pair them by it).
         info = conv.camera_info(self.world.cfg.camera, t)
         info.header = image.header
         self.pub["info"].publish(info)
@@ -192,11 +198,10 @@ class WorldNode(Node):
         ep.expected_ns = -1                      # a second control for this frame is stale
         try:
             applied = conv.control_from(msg)
-            self.pub["applied"].publish(conv.control_msg(applied, msg.header.stamp))
             frame = self.world.step(applied)
             if self.hop:
                 self.hop("stepped", conv.stamp_ns(msg.header.stamp))
-            self._publish(frame)
+            self._publish(frame, conv.control_msg(applied, msg.header.stamp))
         except Exception as exc:                 # noqa: BLE001 - reported, never silent
             self._end(failure=self._failure(f"step {ep.name} at frame {ep.frame.index}", exc))
 

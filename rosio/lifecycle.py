@@ -5,8 +5,7 @@ from __future__ import annotations
 import signal
 
 import rclpy
-from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor,
-                             SingleThreadedExecutor)
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from adverse_ros.errors import AdverseError
@@ -14,9 +13,10 @@ from adverse_ros.errors import AdverseError
 WAKE_S = 0.1      # [s] the longest a stop request waits for a spinning node to see it
 
 
-def run_node(factory, job=None, threads: int = 0, args=None) -> None:
-    """Build the node with ``factory()``; then ``job(node)`` if given, else spin (on a
-    multi-threaded executor when threads > 0, else a single-threaded one). Exits 0, 130 on
+def run_node(factory, job=None, args=None) -> None:
+    """Build the node with ``factory()``; then ``job(node)`` if given, else spin it on a
+    single-threaded executor (a node that waits inside a callback awaits: the
+    multi-threaded executor's wake-ups cost milliseconds of CPU a message). Exits 0, 130 on
     Ctrl-C, or 1 with one line for a core error (bad configuration, missing weights, ...).
     (rclpy 7.1.6's experimental EventsExecutor is not offered: measured here, it never
     answered a RunEpisode goal, and a driver node on it answered no frame at 100 % CPU.)
@@ -37,8 +37,7 @@ def run_node(factory, job=None, threads: int = 0, args=None) -> None:
         if job is not None:
             job(node)
         else:
-            executor = MultiThreadedExecutor(num_threads=threads) if threads \
-                else SingleThreadedExecutor()
+            executor = SingleThreadedExecutor()
             executor.add_node(node)
             while not stop:
                 executor.spin_once(timeout_sec=WAKE_S)

@@ -4,6 +4,7 @@ Lockstep needs reliable delivery: a lost camera frame or control is a stalled ep
 Latched things (camera info, the route, the current decal canvas) are transient local on
 both sides, so late joiners (viewers, recorders) still get them.
 """
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy, qos_profile_sensor_data)
 
@@ -33,6 +34,14 @@ LATCHED_FRAMES = QoSProfile(depth=STATE.depth, reliability=ReliabilityPolicy.REL
                             durability=DurabilityPolicy.TRANSIENT_LOCAL,
                             history=HistoryPolicy.KEEP_LAST)
 VIEWER = qos_profile_sensor_data
+
+# No QoS-event handlers on the graph's own per-frame entities: rclpy rebuilds its wait set
+# from every handler on each message (measured: the recorder's mission CPU 9.3 -> 7.5 ms a
+# frame with these and the injector's fix). Where a node of a user meets ours (the world's
+# control subscription), the default handlers stay, so a mismatched QoS is still logged --
+# and a user's own entities log it on their side too.
+QUIET_PUB = PublisherEventCallbacks(use_default_callbacks=False)
+QUIET_SUB = SubscriptionEventCallbacks(use_default_callbacks=False)
 
 # RMW_DURATION_INFINITE, as rosbag2 stores it.
 _INFINITE = {"sec": 9223372036, "nsec": 854775807}

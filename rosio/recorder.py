@@ -13,7 +13,7 @@ from adverse_ros.bags import EpisodeWriter, message_stamp_ns
 from adverse_ros.contract import APPLIED_CONTROL, CONTROL, PER_FRAME_TOPICS, SUMMARY
 from adverse_ros.completeness import IncompleteBag, StampLedger, check_complete
 from rosio.lifecycle import node_executor
-from rosio.qos import rosbag2_profile
+from rosio.qos import QUIET_SUB, rosbag2_profile
 from rosio.topics import RECORDED, msgtype, offered
 
 
@@ -33,8 +33,8 @@ class Recorder:
         self.types = {topic: msgtype(cls) for topic, (cls, _) in RECORDED.items()}
         self.sim_ns = 0                           # the latest stamp seen, on any topic
         self.subs = {topic: node.create_subscription(
-            cls, topic, lambda raw, t=topic: self._on(t, raw), profile, raw=True)
-            for topic, (cls, profile) in RECORDED.items()}
+            cls, topic, lambda raw, t=topic: self._on(t, raw), profile, raw=True,
+            event_callbacks=QUIET_SUB) for topic, (cls, profile) in RECORDED.items()}
         self.waited = False
 
     def _wait_matched(self, timeout_s: float = MATCH_WAIT_S) -> None:
@@ -72,8 +72,12 @@ class Recorder:
         """Wait until every frame's stamp is on every per-frame topic, each stepped frame has
         its applied control and the summary came in (topics arrive independently), then close. Bounded: a bag still short of frames
         after settle_s is removed and IncompleteBag raised, naming each short topic."""
-        deadline = time.monotonic() + settle_s
-        while self.ledger.shortfall(frames) and time.monotonic() < deadline:
+        deadline, checked = time.monotonic() + settle_s, -1
+        while time.monotonic() < deadline:
+            if checked != self.ledger.added:          # recount only when something came in
+                checked = self.ledger.added
+                if not self.ledger.shortfall(frames):
+                    break
             self.executor.spin_once(timeout_sec=0.02)
         writer, self.writer = self.writer, None
         try:

@@ -187,3 +187,40 @@ def test_the_world_scores_the_control_it_applied_not_the_last_one_sent(tmp_path)
     assert len(trace) == frames
     assert np.all(trace.steer == 0.0)                        # the first answer, straight
     assert evaluate("steer_sum_right", trace) == 0.0
+
+
+def test_injector_times_out_on_a_silent_world_then_serves_the_next_paint():
+    """The injector awaits the world's SetDecal on its one thread: a world that never answers
+    gets the timeout's one-line reason, and the next paint (world answering) succeeds."""
+    from rclpy.callback_groups import ReentrantCallbackGroup
+    from rclpy.task import Future
+    from adverse_msgs.srv import SetDecal
+
+    pattern = conv.pattern_msg(load_pattern(REPO / "patterns" / "double_line.json"))
+    with Graph() as graph:
+        graph.start("pattern_injector_node", timeout_s=1.0)
+        graph.init_ros()
+        node = rclpy.create_node("silent_world")
+        try:
+            answer: list[bool] = []
+
+            async def on_decal(_req, res):
+                if not answer:
+                    await Future()                  # never done: the world stays silent
+                res.success, res.message = True, "applied"
+                return res
+
+            node.create_service(SetDecal, ct.WORLD_SERVICE_SET_DECAL, on_decal,
+                                callback_group=ReentrantCallbackGroup())
+            client = EpisodeClient(node, guard=graph.check)
+            deadline = time.monotonic() + 60.0
+            while not client.apply.service_is_ready() and time.monotonic() < deadline:
+                client.executor.spin_once(timeout_sec=0.1)
+            with pytest.raises(EpisodeError) as silent:
+                client.paint(pattern)
+            answer.append(True)
+            client.paint(pattern)                   # raises if the injector got stuck
+        finally:
+            node.destroy_node()
+            rclpy.try_shutdown()
+    assert str(silent.value) == "apply_pattern failed: world did not apply the decal within 1.0 s"

@@ -1,0 +1,184 @@
+"""The main job's frame: the same attack episodes (the same patterns painted, the same driver)
+in-process, through a graph without recording, and through the campaign path (injector,
+world, driver and the recording mission), interleaved episode by episode; then the start-up
+of one graph and of N graphs, which a user's campaign pays before its first episode.
+
+Every side is set up (towns built, drivers warmed, graphs discovered) before any clock;
+each episode's frame time is the world's own clock (reset to summary), its round trip the
+mission's, and CPU time is read per process. Trajectory hashes show the sides did the same
+frames.
+
+Usage: python bench/campaign_path.py [--driver cil] [--scenario right_turn] [--episodes 8]
+       [--startup 1 2]
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from adverse_ros.attack_config import AttackConfig  # noqa: E402
+from adverse_ros.episode import run_episode  # noqa: E402
+from adverse_ros.patterns import family, render  # noqa: E402
+from adverse_ros.world.simulator import World  # noqa: E402
+from bench.episode import TimedDriver, cpu_delta, cpu_s  # noqa: E402
+
+
+class InProcess:
+    """World + driver in this process; the pattern painted with World.set_decal."""
+
+    def __init__(self, cfg: AttackConfig):
+        from adverse_ros.drivers.registry import make_driver
+        self.cfg, self.world = cfg, World()
+        self.driver = TimedDriver(make_driver(cfg.driver))
+
+    def run(self, pattern) -> dict:
+        t, act0, cpu0 = time.perf_counter(), self.driver.act_s, cpu_s()
+        self.world.set_decal(render(pattern))
+        c = self.cfg
+        s = run_episode(self.world, self.driver, c.town, c.scenario, c.weather, c.seed,
+                        region=c.region, patch_m=c.patch_m).summary
+        return {"frames": s["frames"], "wall_s": s["wall_s"], "sha": s["trajectory_sha256"],
+                "round_trip_s": time.perf_counter() - t, "act_s": self.driver.act_s - act0,
+                "cpu": cpu_delta(cpu0, cpu_s())}
+
+
+@contextlib.contextmanager
+def plain_graph(cfg: AttackConfig):
+    """A graph (world, driver, injector) on a domain of its own and a mission node in this
+    process, in a context of its own, that paints and runs without recording; yields
+    run(pattern)."""
+    import rclpy
+    from rclpy.context import Context
+    from cli.common import start_graph
+    from cli.launcher import Graph
+    from rosio import conversions as conv
+    from rosio.episode_client import EpisodeClient
+
+    with Graph() as graph:
+        start_graph(graph, cfg.town, cfg.driver, 30.0, injector=True)
+        context = Context()
+        graph.init_ros(context=context)
+        node = rclpy.create_node("bench_plain", context=context, start_parameter_services=False)
+        try:
+            client = EpisodeClient(node, graph.check)
+            client.wait_ready(injector=True)
+
+            def run(pattern) -> dict:
+                t, cpu0 = time.perf_counter(), cpu_s(graph)
+                client.paint(conv.pattern_msg(pattern))
+                s = client.run(cfg.scenario, cfg.town, cfg.weather, cfg.seed,
+                               region=cfg.region, patch_m=cfg.patch_m)
+                return {"frames": s["frames"], "wall_s": s["wall_s"],
+                        "sha": s["trajectory_sha256"], "round_trip_s": time.perf_counter() - t,
+                        "cpu": cpu_delta(cpu0, cpu_s(graph))}
+            yield run
+        finally:
+            node.destroy_node()
+            rclpy.try_shutdown(context=context)
+
+
+@contextlib.contextmanager
+def campaign_worker(cfg: AttackConfig):
+    """What `attack` runs an episode on: cli.workers.EpisodeWorker (graph, injector, the
+    recording mission, every bag checked complete); yields run(pattern)."""
+    from cli.workers import EpisodeWorker, WorkerSpec
+
+    bags = Path(tempfile.mkdtemp(prefix="bench_campaign_"))
+    worker = EpisodeWorker(WorkerSpec(cfg))
+    count = iter(range(10**9))
+    try:
+        def run(pattern) -> dict:
+            t, cpu0 = time.perf_counter(), cpu_s(worker.graph)
+            s = worker.run(pattern, bags / f"{next(count):04d}.mcap", {"bench": "campaign"})
+            return {"frames": s["frames"], "wall_s": s["wall_s"], "sha": s["trajectory_sha256"],
+                    "round_trip_s": time.perf_counter() - t,
+                    "cpu": cpu_delta(cpu0, cpu_s(worker.graph))}
+        yield run
+    finally:
+        worker.close()
+
+
+def startup(cfg: AttackConfig, n: int) -> float:
+    """Seconds from nothing to n campaign workers ready (graphs up, runners matched), the
+    way `attack --workers n` starts them."""
+    from cli.pools import open_pool
+    from cli.workers import WorkerSpec
+
+    t = time.perf_counter()
+    with open_pool(WorkerSpec(cfg, 30.0), n):            # returns once every worker is ready
+        return time.perf_counter() - t
+
+
+def summarise(label: str, rows: list[dict], base: dict | None) -> dict:
+    frames = sum(r["frames"] for r in rows)
+    ms = lambda s: 1000.0 * s / frames  # noqa: E731
+    out = {"frame": ms(sum(r["wall_s"] for r in rows)),
+           "episode": statistics.mean(r["round_trip_s"] for r in rows),
+           "cpu": {k: ms(sum(r["cpu"][k] for r in rows)) for k in rows[0]["cpu"]}}
+    ratio = "" if base is None else (f"  {out['frame'] / base['frame']:.2f}x frame, "
+                                     f"{out['episode'] / base['episode']:.2f}x episode")
+    print(f"{label:<34}{out['frame']:>9.2f}{1000 * out['episode']:>12.0f}"
+          f"{sum(out['cpu'].values()):>10.2f}  ("
+          + ", ".join(f"{k} {v:.2f}" for k, v in out["cpu"].items()) + ")" + ratio)
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--driver", default="cil")
+    ap.add_argument("--scenario", default="right_turn")
+    ap.add_argument("--family", default="two_lines")
+    ap.add_argument("--episodes", type=int, default=8)
+    ap.add_argument("--seed", type=int, default=0, help="of the random patterns")
+    ap.add_argument("--startup", type=int, nargs="*", default=[1, 2],
+                    help="worker counts whose start-up is timed ('' to skip)")
+    a = ap.parse_args()
+    cfg = AttackConfig(scenario=a.scenario, driver=a.driver, pattern_family=a.family,
+                       optimizer="random", budget=a.episodes)
+    fam = family(a.family)
+    rng = np.random.default_rng(a.seed)
+    lo, hi = fam.bounds.T
+    patterns = [fam.to_pattern(rng.uniform(lo, hi)) for _ in range(a.episodes + 1)]
+    load0 = os.getloadavg()[0]
+    sides = {"in-process": [], "graph, no recording": [], "campaign (graph + recording)": []}
+    with plain_graph(cfg) as plain, campaign_worker(cfg) as camp:
+        local = InProcess(cfg)
+        runs = dict(zip(sides, (local.run, plain, camp)))
+        for k, pattern in enumerate(patterns):        # episode 0 warms every side up
+            for label, run in runs.items():
+                r = run(pattern)
+                if k:
+                    sides[label].append(r)
+        local.world.close()
+    n = sum(r["frames"] for r in sides["in-process"])
+    shas = [[r["sha"] for r in rows] for rows in sides.values()]
+    same = sum(len(set(x)) == 1 for x in zip(*shas))
+    print(f"{a.episodes} attack episodes ({a.driver}, {a.scenario}, random {a.family}, "
+          f"{n} frames), each run on every side in turn; {same}/{a.episodes} trajectories "
+          f"identical on all three sides")
+    print(f"{'side':<34}{'ms/frame':>9}{'ms/episode':>12}{'CPU ms/f':>10}  (by process)")
+    base = None
+    for label, rows in sides.items():
+        out = summarise(label, rows, base)
+        base = base or out
+    act = 1000.0 * sum(r["act_s"] for r in sides["in-process"]) / n
+    print(f"(in-process driver act {act:.2f} ms/frame)")
+    for workers in a.startup:
+        print(f"start-up of {workers} worker(s) (graphs up and matched): "
+              f"{startup(cfg, workers):.1f} s", flush=True)
+    print(f"load average (1 min) at start {load0:.2f}, at end {os.getloadavg()[0]:.2f} "
+          f"on {os.cpu_count()} cores")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
