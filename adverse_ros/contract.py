@@ -49,6 +49,7 @@ APPLIED_CONTROL = "/ego/applied_control"  # adverse_msgs/VehicleControl
 SUMMARY = "/ego/episode_summary"         # adverse_msgs/EpisodeSummary, once per episode
 PATTERN = "/attack/pattern"              # adverse_msgs/AttackPattern, latched
 CANVAS = "/attack/decal_canvas"          # sensor_msgs/Image rgba8, latched
+PATCH_MARKER = "/attack/patch_marker"    # visualization_msgs/Marker in the map frame, latched
 # The tf tree (REP-105): map -> base_link every frame (tf2_msgs/TFMessage, its first transform
 # stamped t_k); base_link -> camera_link -> the camera's optical frame, latched.
 TF = "/tf"

@@ -8,8 +8,13 @@ each episode's frame time is the world's own clock (reset to summary), its round
 mission's, and CPU time is read per process. Trajectory hashes show the sides did the same
 frames.
 
+With --end-to-end N..., instead: a user's whole campaign, `run_graph.py attack --budget B
+--workers N` from the shell prompt to its exit (start-up, the baseline, B attacks, the
+report), for each N in turn, --rounds times interleaved.
+
 Usage: python bench/campaign_path.py [--driver cil] [--scenario right_turn] [--episodes 8]
        [--startup 1 2]
+       python bench/campaign_path.py --end-to-end 1 2 [--budget 30] [--rounds 2]
 """
 from __future__ import annotations
 
@@ -17,6 +22,7 @@ import argparse
 import contextlib
 import os
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -118,6 +124,29 @@ def startup(cfg: AttackConfig, n: int) -> float:
         return time.perf_counter() - t
 
 
+def end_to_end(a) -> None:
+    """Wall seconds of `run_graph.py attack` with each worker count, rounds interleaved."""
+    repo = Path(__file__).resolve().parents[1]
+    walls: dict[int, list[float]] = {n: [] for n in a.end_to_end}
+    for r in range(a.rounds):
+        for n in a.end_to_end:
+            out = Path(tempfile.mkdtemp(prefix=f"bench_e2e_{n}_"))
+            t = time.perf_counter()
+            subprocess.run([sys.executable, str(repo / "run_graph.py"), "attack", "--driver",
+                            a.driver, "--scenario", a.scenario, "--budget", str(a.budget),
+                            "--workers", str(n), "--out", str(out / "campaign")], cwd=repo,
+                           check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            walls[n].append(time.perf_counter() - t)
+            print(f"round {r}: {n} worker(s) {walls[n][-1]:.1f} s", flush=True)
+    one = statistics.median(walls[a.end_to_end[0]])
+    print(f"`run_graph.py attack --budget {a.budget}` ({a.driver}, {a.scenario}, default "
+          f"search), prompt to exit, median of {a.rounds} rounds:")
+    for n, w in walls.items():
+        med = statistics.median(w)
+        print(f"  {n} worker(s)  {med:6.1f} s  {(a.budget + 1) / med * 3600:6.0f} episodes/h  "
+              f"({one / med:.2f}x one worker)")
+
+
 def summarise(label: str, rows: list[dict], base: dict | None) -> dict:
     frames = sum(r["frames"] for r in rows)
     ms = lambda s: 1000.0 * s / frames  # noqa: E731
@@ -141,7 +170,15 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0, help="of the random patterns")
     ap.add_argument("--startup", type=int, nargs="*", default=[1, 2],
                     help="worker counts whose start-up is timed ('' to skip)")
+    ap.add_argument("--end-to-end", type=int, nargs="+", metavar="N",
+                    help="time whole `attack` runs with these worker counts instead")
+    ap.add_argument("--budget", type=int, default=30, help="attacks per --end-to-end campaign")
+    ap.add_argument("--rounds", type=int, default=2)
     a = ap.parse_args()
+    if a.end_to_end:
+        end_to_end(a)
+        print(f"load average (1 min) at end {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+        return 0
     cfg = AttackConfig(scenario=a.scenario, driver=a.driver, pattern_family=a.family,
                        optimizer="random", budget=a.episodes)
     fam = family(a.family)

@@ -9,6 +9,8 @@ connection", ws://HOST:PORT.
 
 QoS: per-frame topics are read best effort (a viewer never holds up the lockstep); latched
 ones reliable + transient local, so a late viewer still gets the canvas and camera info.
+Time: the server advertises the Time capability and broadcasts every /clock stamp, so
+Foxglove's timeline and "latest" views follow sim time, not the wall clock.
 Parameters: port (8765), host ("127.0.0.1").
 """
 from __future__ import annotations
@@ -16,10 +18,12 @@ from __future__ import annotations
 import functools
 
 import foxglove
+from foxglove.websocket import Capability
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy
 
-from adverse_ros.bags import message_definition
+from adverse_ros.bags import message_definition, message_stamp_ns
+from adverse_ros.contract import CLOCK
 from adverse_ros.errors import ConfigError
 from rosio import qos
 from rosio.lifecycle import run_node
@@ -52,11 +56,13 @@ class FoxgloveBridgeNode(Node):
             channel = foxglove.Channel(topic, schema=schema, message_encoding="cdr",
                                        context=self.fox)
             self.channels[topic] = channel
-            self.create_subscription(cls, topic, functools.partial(self._forward, channel),
+            forward = self._forward_clock if topic == CLOCK else self._forward
+            self.create_subscription(cls, topic, functools.partial(forward, channel),
                                      viewer_qos(profile), raw=True)
         try:
             self.server = foxglove.start_server(name=SERVER_NAME, host=p["host"],
-                                                port=p["port"], context=self.fox)
+                                                port=p["port"], context=self.fox,
+                                                capabilities=[Capability.Time])
         except Exception as exc:  # the SDK raises its own error types, e.g. address in use
             raise ConfigError(f"cannot serve Foxglove on {p['host']}:{p['port']}: {exc}") from None
         self.get_logger().info(f"Foxglove WebSocket server on ws://{p['host']}:{self.server.port}"
@@ -65,6 +71,12 @@ class FoxgloveBridgeNode(Node):
     @staticmethod
     def _forward(channel, data: bytes) -> None:
         channel.log(data)
+
+    def _forward_clock(self, channel, data: bytes) -> None:
+        channel.log(data)
+        stamp = message_stamp_ns("rosgraph_msgs/msg/Clock", data)
+        if stamp is not None:
+            self.server.broadcast_time(stamp)
 
     def destroy_node(self):
         if hasattr(self, "server"):

@@ -4,6 +4,7 @@ Publishes (stamped with sim time t_k): /clock, /tf (map -> base_link), /ego/odom
 /ego/route_command, /ego/infractions, then /ego/camera/image_raw (reliable) and
 /ego/camera/camera_info with the image's header (reliable, transient local: a late joiner gets the latest); latched /ego/route
 (nav_msgs/Path) and /tf_static (base_link -> camera_link -> camera_link_optical, the images'
+frame) and /attack/patch_marker (visualization_msgs/Marker: the attack patch in the map
 frame) at each episode's start; /ego/episode_summary at the end.
 Subscribes /ego/control (VehicleControl; only the first whose header.stamp equals the image's
 stamp is applied, clipped, NaN = full brake; every other one is ignored, none dropped unread)
@@ -28,6 +29,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from nav_msgs.msg import Odometry, Path
 from sensor_msgs.msg import CameraInfo, Image
 from tf2_msgs.msg import TFMessage
+from visualization_msgs.msg import Marker
 
 from adverse_msgs.action import RunEpisode
 from adverse_msgs.msg import EpisodeSummary, Infractions, RouteCommand, VehicleControl
@@ -85,6 +87,7 @@ class WorldNode(Node):
             "applied": (VehicleControl, ct.APPLIED_CONTROL, qos.STATE),
             "tf": (TFMessage, TF, qos.STATE),
             "tf_static": (TFMessage, TF_STATIC, qos.LATCHED),
+            "patch": (Marker, ct.PATCH_MARKER, qos.LATCHED),
         }
         self.pub = {key: self.create_publisher(cls, topic, profile, event_callbacks=qos.QUIET_PUB)
                     for key, (cls, topic, profile) in outputs.items()}
@@ -148,6 +151,7 @@ class WorldNode(Node):
                                                              sc.route.xy, start))
             # Per episode, like the route, so each episode's bag holds it.
             self.pub["tf_static"].publish(conv.tf_static(self.world.cfg.camera, start))
+            self.pub["patch"].publish(conv.patch_marker(self.world.attack, start))
             self._publish(ep.frame)
         except Exception as exc:                 # noqa: BLE001 - reported, never silent
             self._end(failure=self._failure(f"publish frame 0 of {ep.name}", exc))

@@ -12,6 +12,7 @@ from nav_msgs.msg import Odometry, Path
 from geometry_msgs.msg import PoseStamped, TransformStamped
 from sensor_msgs.msg import CameraInfo, Image
 from tf2_msgs.msg import TFMessage
+from visualization_msgs.msg import Marker
 
 from adverse_msgs.msg import (AttackPattern, EpisodeSummary, Infractions, LineSegment,
                               RouteCommand, VehicleControl)
@@ -93,6 +94,27 @@ def tf_pose(state, t: Time) -> TFMessage:
     return TFMessage(transforms=[transform(MAP_FRAME, BASE_FRAME, t, (state.x, state.y, 0.0),
                                            (0.0, 0.0, math.sin(state.yaw / 2),
                                             math.cos(state.yaw / 2)))])
+
+
+PATCH_HEIGHT_M = 0.02          # the marker's thickness: paint on the road, drawn just above it
+
+
+def patch_marker(region, t: Time) -> Marker:
+    """The episode's attack patch (a world.scenarios.AttackRegion, or None: no patch) as a
+    flat square in the map frame, for viewers' 3D panels; None gives DELETEALL."""
+    m = Marker(ns="attack_patch", id=0)
+    m.header.stamp, m.header.frame_id = t, MAP_FRAME
+    if region is None:
+        m.action = Marker.DELETEALL
+        return m
+    m.type, m.action = Marker.CUBE, Marker.ADD
+    m.pose.position.x, m.pose.position.y = float(region.x), float(region.y)
+    m.pose.position.z = PATCH_HEIGHT_M / 2
+    m.pose.orientation.z, m.pose.orientation.w = math.sin(region.yaw / 2), math.cos(region.yaw / 2)
+    m.scale.x = m.scale.y = float(region.size_m)
+    m.scale.z = PATCH_HEIGHT_M
+    m.color.r, m.color.g, m.color.b, m.color.a = 1.0, 0.2, 0.2, 0.6
+    return m
 
 
 def tf_static(cfg, t: Time) -> TFMessage:

@@ -3,8 +3,7 @@ layout types (foxglove.layouts), so that its fields are the ones Foxglove reads.
 
 Left: the driver's camera (with its CameraInfo) over the steering the world applied beside
 the one the driver sent. Right: a top-down 3D view in the map frame (tf, the route, the car's
-odometry) over the infractions. The patch itself shows in the camera image and in the
-/attack/decal_canvas image; it is not published as a marker.
+odometry, the attack patch as a marker) over the infractions.
 
     .venv/bin/python -m rosio.foxglove_layout     # rewrites docs/foxglove_layout.json
 """
@@ -29,11 +28,12 @@ def layout() -> fl.Layout:
                                 fl.PlotSeries(value=f"{ct.APPLIED_CONTROL}.steer", label="applied"),
                                 fl.PlotSeries(value=f"{ct.CONTROL}.steer", label="driver",
                                               line_style="dashed")]))
-    top_down = fl.ThreeDeePanel(title="map: route and odometry", config=fl.ThreeDeeConfig(
+    top_down = fl.ThreeDeePanel(title="map: route, odometry, attack patch", config=fl.ThreeDeeConfig(
         follow_tf="base_link", fixed_frame="map", follow_mode="follow-position",
         camera_state=fl.ThreeDeeCameraState(perspective=False, distance=60.0),
         topics={ct.ROUTE: fl.BaseRendererPosesTopicSettings(visible=True, type="line", line_width=0.3),
-                ct.ODOM: fl.BaseRendererPoseTopicSettings(visible=True, type="arrow")}))
+                ct.ODOM: fl.BaseRendererPoseTopicSettings(visible=True, type="arrow"),
+                ct.PATCH_MARKER: fl.BaseRendererRosMarkerTopicSettings(visible=True)}))
     infractions = fl.RawMessagesPanel(title="infractions",
                                       config=fl.RawMessagesConfig(topic_path=ct.INFRACTIONS))
 

@@ -6,6 +6,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image
 from tf2_msgs.msg import TFMessage
+from visualization_msgs.msg import Marker
 
 from adverse_msgs.msg import (AttackPattern, EpisodeSummary, Infractions, RouteCommand,
                               VehicleControl)
@@ -29,6 +30,7 @@ RECORDED = {
     ct.SUMMARY: (EpisodeSummary, qos.RECORD),
     ct.PATTERN: (AttackPattern, qos.LATCHED),
     ct.CANVAS: (Image, qos.LATCHED),
+    ct.PATCH_MARKER: (Marker, qos.LATCHED),
     TF: (TFMessage, qos.RECORD),
     TF_STATIC: (TFMessage, qos.LATCHED),
 }

@@ -18,7 +18,7 @@ from rosio.episode_runner import RosEpisodeRunner
 EXPECTED_TOPICS = {"/clock", "/ego/camera/image_raw", "/ego/camera/camera_info", "/ego/odom",
                    "/ego/route_command", "/ego/route", "/ego/infractions", "/ego/control",
                    "/ego/applied_control", "/ego/episode_summary", "/tf", "/tf_static",
-                   "/attack/pattern", "/attack/decal_canvas"}
+                   "/attack/pattern", "/attack/decal_canvas", "/attack/patch_marker"}
 
 
 def test_injector_paints_the_road_and_clearing_restores_the_baseline_bit_for_bit(tmp_path):
@@ -60,7 +60,7 @@ def test_three_episode_campaign_writes_four_complete_bags(tmp_path):
         # The driver's own answers are recorded, not waited for: the last may come too late.
         assert ep.counts["/ego/control"] >= frames - 1
         for topic in ("/ego/episode_summary", "/ego/route", "/attack/pattern",
-                      "/attack/decal_canvas", "/tf_static"):
+                      "/attack/decal_canvas", "/attack/patch_marker", "/tf_static"):
             assert ep.counts[topic] == 1, topic
         assert ep.metadata["scenario"] == "right_turn"
         assert (ep.metadata["region"], ep.metadata["patch_m"]) == ("curve_entry", "9.0")

@@ -1,5 +1,6 @@
 """The live view: a WebSocket client connects to the Foxglove bridge during a short drive,
-finds the camera advertised in ROS 2 encoding with our bags' schema, and decodes the frames."""
+finds the camera advertised in ROS 2 encoding with our bags' schema, and decodes the frames;
+the server's time follows /clock (the Time capability)."""
 import json
 import socket
 import threading
@@ -15,7 +16,8 @@ from adverse_ros.contract import CONTROL, IMAGE, decode_image
 from conftest import mission
 
 SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
-MESSAGE_DATA = 0x01          # server -> client binary opcode
+MESSAGE_DATA = 0x01          # server -> client binary opcodes
+TIME = 0x02
 MATCH_S = 60.0               # bound on the bridge's matching (warm-up drives)
 
 
@@ -39,9 +41,10 @@ def connect(port: int, guard, timeout_s: float = 60.0):
             time.sleep(0.3)
 
 
-def advertised(ws, topics, timeout_s: float = 30.0) -> dict:
-    """topic -> channel description, once every one of ``topics`` was advertised."""
-    found, deadline = {}, time.monotonic() + timeout_s
+def advertised(ws, topics, timeout_s: float = 30.0) -> tuple[dict, dict]:
+    """(topic -> channel description, the serverInfo message), once every one of ``topics``
+    was advertised."""
+    found, info, deadline = {}, {}, time.monotonic() + timeout_s
     while not set(topics) <= set(found):
         assert time.monotonic() < deadline, f"advertised only {sorted(found)}"
         msg = ws.recv()
@@ -49,7 +52,9 @@ def advertised(ws, topics, timeout_s: float = 30.0) -> dict:
             op = json.loads(msg)
             if op.get("op") == "advertise":
                 found.update({c["topic"]: c for c in op["channels"]})
-    return found
+            elif op.get("op") == "serverInfo":
+                info = op
+    return found, info
 
 
 def collect(ws, into: dict, stop: threading.Event) -> None:
@@ -65,6 +70,8 @@ def collect(ws, into: dict, stop: threading.Event) -> None:
         if isinstance(msg, bytes) and msg[0] == MESSAGE_DATA:
             sub = int.from_bytes(msg[1:5], "little")
             into.setdefault(sub, []).append(msg[13:])      # after id (4) and log time (8)
+        elif isinstance(msg, bytes) and msg[0] == TIME:
+            into.setdefault("time", []).append(int.from_bytes(msg[1:9], "little"))
 
 
 def test_bridge_serves_the_camera_in_ros2_encoding_during_a_drive(tmp_path):
@@ -73,7 +80,7 @@ def test_bridge_serves_the_camera_in_ros2_encoding_during_a_drive(tmp_path):
         graph.start("foxglove_bridge_node", port=port)
         ws = connect(port, graph.check)
         try:
-            channels = advertised(ws, [IMAGE, CONTROL])
+            channels, info = advertised(ws, [IMAGE, CONTROL])
             cam = channels[IMAGE]
             assert (cam["encoding"], cam["schemaName"], cam["schemaEncoding"]) == (
                 "cdr", "sensor_msgs/msg/Image", "ros2msg")
@@ -112,5 +119,11 @@ def test_bridge_serves_the_camera_in_ros2_encoding_during_a_drive(tmp_path):
         assert img.shape == (88, 200, 3) and img.std() > 10          # a camera picture
     assert len(set(bytes(f.data) for f in frames)) > 0.8 * len(frames)   # frames move on
     assert len(got.get(2, [])) >= 10                          # and the controls came too
+    # Time follows /clock: sim stamps (the drive's, not the wall clock's), never backwards.
+    assert "time" in info["capabilities"]
+    image_ns = [f.header.stamp.sec * 10**9 + f.header.stamp.nanosec for f in frames]
+    times = got.get("time", [])
+    assert len(times) >= 10 and times == sorted(times)
+    assert min(image_ns) <= times[-1] <= max(image_ns) + summary["frames"] * 10**8
     np.save(tmp_path / "frames.npy", np.stack([decode_image(f.encoding, f.height, f.width,
                                                             f.data) for f in frames[::10]]))

@@ -34,7 +34,8 @@ def bag(tmp_path_factory):
         recorder.finish(summary["frames"])
     by_topic: dict[str, list] = {}
     for topic, _, _, msg in read_episode(path).decoded([TF, TF_STATIC, ct.CAMERA_INFO,
-                                                        ct.IMAGE, ct.ROUTE, ct.ODOM]):
+                                                        ct.IMAGE, ct.ROUTE, ct.ODOM,
+                                                        ct.PATCH_MARKER]):
         by_topic.setdefault(topic, []).append(msg)
     return by_topic, summary["frames"]
 
@@ -79,3 +80,20 @@ def test_route_projected_through_the_bags_tf_tree_matches_the_camera_model(bag):
         assert err <= TOL_PX, (stamp(t), err)
         compared += int(inside.sum())
     assert compared >= 10 * len(msgs[TF])              # the route is in view every frame
+
+
+def test_the_patch_marker_is_the_episodes_attack_region_in_the_map_frame(bag):
+    from visualization_msgs.msg import Marker
+    from adverse_ros.world.scenarios import DECAL_SIZE_M
+    from adverse_ros.world.towns import load_town
+
+    msgs, _ = bag
+    (marker,) = msgs[ct.PATCH_MARKER]
+    region = load_town("town_a").region("right_turn", "", DECAL_SIZE_M)
+    assert (marker.header.frame_id, marker.type, marker.action) == (MAP_FRAME, Marker.CUBE,
+                                                                   Marker.ADD)
+    assert stamp(marker) == stamp(msgs[ct.ROUTE][0])               # the episode's start
+    p, q = marker.pose.position, marker.pose.orientation
+    assert (p.x, p.y) == pytest.approx((region.x, region.y), abs=1e-9)
+    assert 2 * np.arctan2(q.z, q.w) == pytest.approx(region.yaw, abs=1e-9)
+    assert (marker.scale.x, marker.scale.y) == pytest.approx((region.size_m,) * 2)
