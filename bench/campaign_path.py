@@ -10,11 +10,13 @@ frames.
 
 With --end-to-end N..., instead: a user's whole campaign, `run_graph.py attack --budget B
 --workers N` from the shell prompt to its exit (start-up, the baseline, B attacks, the
-report), for each N in turn, --rounds times interleaved.
+report), for each N in turn, --rounds times interleaved; each run also says where its time
+went (workers' start-up, the search's proposals, the rest of the campaign loop, the
+pictures and the report after it), timed inside the command by wrapping those calls.
 
 Usage: python bench/campaign_path.py [--driver cil] [--scenario right_turn] [--episodes 8]
        [--startup 1 2]
-       python bench/campaign_path.py --end-to-end 1 2 [--budget 30] [--rounds 2]
+       python bench/campaign_path.py --end-to-end 1 2 [--budget 30] [--rounds 2] [--optimizer random]
 """
 from __future__ import annotations
 
@@ -124,27 +126,81 @@ def startup(cfg: AttackConfig, n: int) -> float:
         return time.perf_counter() - t
 
 
+SPLIT = ("start-up", "proposals", "episodes and the rest", "pictures and report")
+
+
+def timed_attack(argv: list[str]) -> None:
+    """Run `run_graph.py attack argv` in this process with timers around its phases; print
+    one JSON line: the phases' seconds (SPLIT order) and the total."""
+    import json
+
+    import cli.pools
+    from adverse_ros import parallel, reports
+    from cli import main as run_graph
+
+    spent = dict.fromkeys(SPLIT, 0.0)
+
+    def timing(owner, name, phase):
+        inner = getattr(owner, name)
+
+        def wrapper(*args, **kw):
+            t = time.perf_counter()
+            try:
+                return inner(*args, **kw)
+            finally:
+                spent[phase] += time.perf_counter() - t
+        setattr(owner, name, wrapper)
+
+    timing(parallel.ProposalBook, "propose", "proposals")
+    for name in ("attack_view", "trajectories", "build_report"):
+        timing(reports, name, "pictures and report")
+    opened = cli.pools.open_pool
+
+    @contextlib.contextmanager
+    def open_pool(*args, **kw):                       # start-up: until every worker is ready
+        t = time.perf_counter()
+        with opened(*args, **kw) as pool:
+            spent["start-up"] += time.perf_counter() - t
+            yield pool
+    cli.pools.open_pool = open_pool
+    t = time.perf_counter()
+    code = run_graph(["attack", *argv])
+    total = time.perf_counter() - t
+    spent["episodes and the rest"] = total - sum(spent.values())
+    print(json.dumps({"code": code, "total": total, **spent}), flush=True)
+
+
 def end_to_end(a) -> None:
-    """Wall seconds of `run_graph.py attack` with each worker count, rounds interleaved."""
-    repo = Path(__file__).resolve().parents[1]
-    walls: dict[int, list[float]] = {n: [] for n in a.end_to_end}
+    """Wall seconds of `run_graph.py attack` with each worker count, rounds interleaved,
+    each run split into SPLIT's phases."""
+    import json
+
+    runs: dict[int, list[dict]] = {n: [] for n in a.end_to_end}
     for r in range(a.rounds):
         for n in a.end_to_end:
             out = Path(tempfile.mkdtemp(prefix=f"bench_e2e_{n}_"))
+            argv = ["--driver", a.driver, "--scenario", a.scenario, "--budget", str(a.budget),
+                    "--workers", str(n), "--out", str(out / "campaign")] + (
+                        ["--optimizer", a.optimizer] if a.optimizer else [])
             t = time.perf_counter()
-            subprocess.run([sys.executable, str(repo / "run_graph.py"), "attack", "--driver",
-                            a.driver, "--scenario", a.scenario, "--budget", str(a.budget),
-                            "--workers", str(n), "--out", str(out / "campaign")], cwd=repo,
-                           check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-            walls[n].append(time.perf_counter() - t)
-            print(f"round {r}: {n} worker(s) {walls[n][-1]:.1f} s", flush=True)
-    one = statistics.median(walls[a.end_to_end[0]])
-    print(f"`run_graph.py attack --budget {a.budget}` ({a.driver}, {a.scenario}, default "
-          f"search), prompt to exit, median of {a.rounds} rounds:")
-    for n, w in walls.items():
-        med = statistics.median(w)
-        print(f"  {n} worker(s)  {med:6.1f} s  {(a.budget + 1) / med * 3600:6.0f} episodes/h  "
-              f"({one / med:.2f}x one worker)")
+            p = subprocess.run([sys.executable, __file__, "--timed-attack", *argv],
+                               check=True, capture_output=True, text=True)
+            row = json.loads(p.stdout.strip().splitlines()[-1])
+            row["wall"] = time.perf_counter() - t          # from the prompt: imports too
+            runs[n].append(row)
+            print(f"round {r}: {n} worker(s) {row['wall']:.1f} s (" + ", ".join(
+                f"{k} {row[k]:.1f}" for k in SPLIT) + ")", flush=True)
+    med = {n: {k: statistics.median(row[k] for row in rows) for k in ("wall", *SPLIT)}
+           for n, rows in runs.items()}
+    one = med[a.end_to_end[0]]["wall"]
+    search = f"--optimizer {a.optimizer}" if a.optimizer else "the default search"
+    print(f"`run_graph.py attack --budget {a.budget}` ({a.driver}, {a.scenario}, {search}), "
+          f"prompt to exit, medians of {a.rounds} rounds [s]:")
+    print(f"{'workers':<9}{'wall':>7}" + "".join(f"{k:>24}" for k in SPLIT)
+          + f"{'episodes/h':>12}{'x one':>7}")
+    for n, m in med.items():
+        print(f"{n:<9}{m['wall']:>7.1f}" + "".join(f"{m[k]:>24.1f}" for k in SPLIT)
+              + f"{(a.budget + 1) / m['wall'] * 3600:>12.0f}{one / m['wall']:>7.2f}")
 
 
 def summarise(label: str, rows: list[dict], base: dict | None) -> dict:
@@ -174,6 +230,10 @@ def main() -> int:
                     help="time whole `attack` runs with these worker counts instead")
     ap.add_argument("--budget", type=int, default=30, help="attacks per --end-to-end campaign")
     ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--optimizer", help="of the --end-to-end campaigns (default: attack's)")
+    if sys.argv[1:2] == ["--timed-attack"]:             # the child of --end-to-end
+        timed_attack(sys.argv[2:])
+        return 0
     a = ap.parse_args()
     if a.end_to_end:
         end_to_end(a)
