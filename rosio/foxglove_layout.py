@@ -6,6 +6,10 @@ the one the driver sent. Right: a top-down 3D view in the map frame (tf, the rou
 odometry, the attack patch as a marker) over the infractions.
 
     .venv/bin/python -m rosio.foxglove_layout     # rewrites docs/foxglove_layout.json
+    .venv/bin/python -m rosio.foxglove_layout --preview BAG   # and docs/foxglove_layout.png
+
+The preview draws what the four panels show for one recorded bag, with matplotlib in the
+layout's arrangement: Foxglove itself does not run here, so it is not a screenshot of it.
 """
 from __future__ import annotations
 
@@ -18,6 +22,7 @@ import foxglove.layouts as fl
 from adverse_ros import contract as ct
 
 LAYOUT_FILE = Path(__file__).resolve().parents[1] / "docs" / "foxglove_layout.json"
+PREVIEW_FILE = LAYOUT_FILE.with_suffix(".png")
 
 
 def layout() -> fl.Layout:
@@ -54,6 +59,83 @@ def topics_named(text: str) -> set[str]:
     return {m.split(".")[0] for m in re.findall(r'"(/[A-Za-z0-9_/]+(?:\.[A-Za-z0-9_.]+)?)"', text)}
 
 
+def preview(bag: Path, out: Path = PREVIEW_FILE) -> Path:
+    """PNG of the layout's panels for ``bag``: the camera at the middle of the frames with
+    the patch in view, applied and sent steering, the map (roads, /ego/route, /ego/odom, the
+    /attack/patch_marker square), and that frame's /ego/infractions."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from adverse_ros.bags import read_episode
+    from adverse_ros.reports.views import camera_frames, draw_roads
+
+    ep = read_episode(bag)
+    msgs: dict[str, list] = {}
+    for topic, _, _, msg in ep.decoded([ct.ROUTE, ct.ODOM, ct.CONTROL, ct.APPLIED_CONTROL,
+                                        ct.INFRACTIONS, ct.PATCH_MARKER]):
+        msgs.setdefault(topic, []).append(msg)
+    frames, in_view = camera_frames(bag)
+    seen = [i for i, v in enumerate(in_view) if v] or [len(frames) // 2]
+    k = seen[len(seen) // 2]
+    t = lambda m: m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec  # noqa: E731
+    t0 = t(msgs[ct.ODOM][0])
+
+    fig = plt.figure(figsize=(12, 6.4))
+    grid = fig.add_gridspec(2, 2, width_ratios=[1, 1], height_ratios=[1.4, 1])
+    cam, steer = fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[1, 0])
+    top, text = fig.add_subplot(grid[0, 1]), fig.add_subplot(grid[1, 1])
+    cam.imshow(frames[k])
+    cam.set_title(f"camera: {ct.IMAGE} (frame {k})", fontsize=9)
+    cam.axis("off")
+    for topic, label, style in ((ct.APPLIED_CONTROL, "applied", "-"), (ct.CONTROL, "driver", "--")):
+        rows = msgs.get(topic, [])
+        steer.plot([t(m) - t0 for m in rows], [m.steer for m in rows], style, label=label)
+    steer.axvline(t(msgs[ct.ODOM][k]) - t0, color="0.6", lw=0.8)
+    steer.set_title("steering: applied by the world, sent by the driver", fontsize=9)
+    steer.set_xlabel("sim time [s]")
+    steer.legend(fontsize=8)
+    draw_roads(top, ep.metadata.get("town", "town_a"))
+    route = np.array([(p.pose.position.x, p.pose.position.y) for p in msgs[ct.ROUTE][0].poses])
+    odom = np.array([(m.pose.pose.position.x, m.pose.pose.position.y) for m in msgs[ct.ODOM]])
+    top.plot(route[:, 0], route[:, 1], color="tab:green", lw=2, alpha=0.6, label=ct.ROUTE)
+    top.plot(odom[:, 0], odom[:, 1], color="tab:blue", lw=2, label=ct.ODOM)
+    top.plot(*odom[k], "o", color="tab:blue")
+    for m in msgs.get(ct.PATCH_MARKER, []):
+        if m.type != 1:                                    # Marker.CUBE; DELETEALL: none
+            continue
+        yaw = 2 * np.arctan2(m.pose.orientation.z, m.pose.orientation.w)
+        fwd, left = np.array([np.cos(yaw), np.sin(yaw)]), np.array([-np.sin(yaw), np.cos(yaw)])
+        c = np.array([m.pose.position.x, m.pose.position.y])
+        h = m.scale.x / 2
+        sq = np.array([c + h * (a * fwd + b * left) for a, b in ((1, 1), (1, -1), (-1, -1), (-1, 1), (1, 1))])
+        top.fill(sq[:, 0], sq[:, 1], color=(m.color.r, m.color.g, m.color.b), alpha=m.color.a,
+                 label=ct.PATCH_MARKER)
+    both = np.vstack([route, odom])
+    top.set_xlim(both[:, 0].min() - 10, both[:, 0].max() + 10)
+    top.set_ylim(both[:, 1].min() - 10, both[:, 1].max() + 10)
+    top.set_aspect("equal")
+    top.set_title("map (fixed frame map, following base_link)", fontsize=9)
+    top.legend(fontsize=7, loc="best")
+    inf = msgs[ct.INFRACTIONS][k]
+    text.axis("off")
+    text.set_title(f"infractions: {ct.INFRACTIONS}", fontsize=9)
+    text.text(0.02, 0.95, "\n".join(f"{f}: {getattr(inf, f)}" for f in (
+        "opposite_lane", "offroad", "collision_intensity", "collision_with",
+        "attack_region_in_view")), family="monospace", fontsize=9, va="top")
+    fig.suptitle(f"what the panels of docs/foxglove_layout.json show for {bag.name} (drawn "
+                 "with matplotlib; not a Foxglove screenshot)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out
+
+
 if __name__ == "__main__":
+    import sys
+
     LAYOUT_FILE.write_text(layout_json())
     print(f"wrote {LAYOUT_FILE}")
+    if sys.argv[1:2] == ["--preview"]:
+        print(f"wrote {preview(Path(sys.argv[2]))}")
