@@ -8,7 +8,8 @@ late viewer still gets them; the rest are reliable + volatile with a deep publis
 so a fast replay does not overwrite samples a reader has not acknowledged yet. Before
 playing it waits (bounded) until every subscription already on the domain has matched its
 publisher, so a running subscriber gets every message; with wait_subscribers it also waits
-for at least one per topic.
+for at least one per topic. It answers its parameter services throughout, in the waits
+between messages (and every few dozen messages when nothing paces it).
 
 Run inside run_graph.py (``run_graph.py replay``) or as a node:
   python -m nodes.replay_node --ros-args -p bag:=runs/x/bags/baseline.mcap -p rate:=2.0
@@ -30,7 +31,7 @@ from adverse_ros.bags import leads_with_stamp, read_episode, split_msgtype
 from adverse_ros.errors import BagError
 from adverse_ros.replay import Pace, episode_bags, paced, split_first_frame
 from rosio import qos
-from rosio.lifecycle import run_node
+from rosio.lifecycle import node_executor, run_node
 from rosio.params import declare
 from rosio.topics import RECORDED
 
@@ -38,6 +39,7 @@ VOLATILE_DEPTH = 1000     # publisher history of volatile topics: more than one 
 # Before playing: discovery must have been quiet this long [s] (a loaded machine takes
 # seconds to discover a participant), within this bound [s].
 DISCOVERY_QUIET_S = 2.0
+SERVE_EVERY = 64          # messages between service checks when nothing paces the replay
 DISCOVERY_TIMEOUT_S = 10.0
 ACK_TIMEOUT_S = 10.0      # [s] for the readers to acknowledge a bag's first frame, and the end
 
@@ -83,7 +85,20 @@ class ReplayNode(Node):
         super().__init__("replay")
         self.pubs: dict = {}
         self.qos: dict[str, QoSProfile] = {}
+        self._executor = None
         self.advertise(types or {})
+
+    def serve(self, seconds: float) -> None:
+        """Wait ``seconds`` [s] answering this node's services (its parameters) meanwhile:
+        playing holds the one thread, so its waits are where requests get served. (A second
+        thread spinning the node hung Ctrl-C of a looping replay.)"""
+        if self._executor is None:
+            self._executor = node_executor(self)
+        deadline = time.monotonic() + seconds
+        while True:
+            self._executor.spin_once(timeout_sec=max(0.0, deadline - time.monotonic()))
+            if time.monotonic() >= deadline:
+                return
 
     def advertise(self, types: dict[str, str]) -> None:
         """One publisher per topic (topic -> 'pkg/msg/Name'), with the graph's QoS."""
@@ -100,7 +115,7 @@ class ReplayNode(Node):
         """Wait up to timeout_s [s] until every topic has a subscriber; returns those without."""
         deadline = time.monotonic() + timeout_s
         while self.unmatched() and time.monotonic() < deadline:
-            time.sleep(0.05)
+            self.serve(0.05)
         return self.unmatched()
 
     def pending_readers(self) -> dict[str, int]:
@@ -138,7 +153,7 @@ class ReplayNode(Node):
             settled = not pending and now - last_change >= quiet_s and (peers or not expect_peers)
             if settled or now - start >= timeout_s:
                 return sum(matched.values()), pending, peers
-            time.sleep(0.05)
+            self.serve(0.05)
 
     def play(self, bags, pace: Pace, on_bag=None, log=print) -> int:
         """Publish every message of ``bags`` (one after another, each on its own timeline)
@@ -152,9 +167,11 @@ class ReplayNode(Node):
                 on_bag(b)
             head, rest = split_first_frame(read_episode(b).messages(list(self.pubs)))
             for part in (head, rest):
-                for topic, _, _, data in paced(part, pace):
+                for topic, _, _, data in paced(part, pace, sleep=self.serve):
                     self.pubs[topic].publish(data)
                     n += 1
+                    if n % SERVE_EVERY == 0:
+                        self.serve(0.0)                # as fast as possible: no waits
                 if part is head and not self.flush(ACK_TIMEOUT_S):
                     log(f"{Path(b).name}: frame 0 not acknowledged by every subscriber within "
                         f"{ACK_TIMEOUT_S:g} s; playing on")

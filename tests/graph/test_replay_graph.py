@@ -155,6 +155,40 @@ def test_the_sample_baseline_replays_at_rate_1_in_its_sim_duration():
     assert abs(played - sim_s) <= 0.1 * sim_s, (played, sim_s)
 
 
+PARAM_PROBE = '''
+import sys, time
+import rclpy
+from rcl_interfaces.srv import GetParameters
+rclpy.init()
+node = rclpy.create_node("param_probe")
+client = node.create_client(GetParameters, "/replay/get_parameters")
+ok = client.wait_for_service(timeout_sec=40)
+answer = None
+if ok:
+    future = client.call_async(GetParameters.Request(names=["use_sim_time"]))
+    rclpy.spin_until_future_complete(node, future, timeout_sec=20)
+    answer = future.result()
+print("answered" if answer is not None and len(answer.values) == 1 else "no answer", flush=True)
+'''
+
+
+def test_replay_answers_the_parameter_services_while_it_plays(domain_env, tmp_path):
+    bag = REPO / "bags" / "sample_baseline.mcap"
+    (tmp_path / "param_probe.py").write_text(PARAM_PROBE)
+    player = subprocess.Popen([sys.executable, str(REPO / "run_graph.py"), "replay", str(bag),
+                               "--rate", "0.5", "--loop"], cwd=REPO, env=domain_env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        probe = subprocess.run([sys.executable, str(tmp_path / "param_probe.py")], cwd=REPO,
+                               env=domain_env, capture_output=True, text=True, timeout=90)
+        assert player.poll() is None, player.stderr.read()[-1000:]      # still playing
+    finally:
+        player.send_signal(signal.SIGINT)
+        _finish(player, 20)
+    assert probe.stdout.strip() == "answered", probe.stderr[-1000:]
+    assert player.returncode == 130                 # Ctrl-C of a looping replay: stopped
+
+
 def test_replay_waits_by_default_until_a_running_subscriber_matched_so_it_gets_everything(
         campaign, domain_env, tmp_path):
     """No --wait-subscribers: the probe is already on the domain, and replay must not
