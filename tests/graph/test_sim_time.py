@@ -17,7 +17,7 @@ from rosio import conversions as conv
 from rosio.recorder import Recorder
 
 FRAMES = 30                       # per episode: 3 s of sim time
-LATCHED = {ct.ROUTE, ct.CAMERA_INFO, ct.PATTERN, ct.CANVAS, "/tf_static"}
+LATCHED = {ct.ROUTE, ct.CAMERA_INFO, ct.PATTERN, ct.CANVAS, ct.PATCH_MARKER, "/tf_static"}
 PATTERN = '{"family": "single_line", "parameters": [10.0, 45.0]}'
 
 
