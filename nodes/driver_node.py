@@ -46,13 +46,11 @@ class DriverNode(Node):
         # The image last: the world sends frame 0 once it sees an image reader, and readers are
         # announced in creation order, so odometry and command (volatile) are matched by then.
         # Image first lost frame 0's odometry under load: a frame_0 driver_timeout.
-        quiet = {"event_callbacks": qos.QUIET_SUB}
-        self.create_subscription(Odometry, ct.ODOM, lambda m: self._part(m, "odom"), qos.STATE,
-                                 **quiet)
-        self.create_subscription(RouteCommand, ct.ROUTE_COMMAND, lambda m: self._part(m, "command"),
-                                 qos.STATE, **quiet)
-        self.create_subscription(Image, ct.IMAGE, lambda m: self._part(m, "image"), qos.LOCKSTEP,
-                                 **quiet)
+        for cls, topic, key, profile in ((Odometry, ct.ODOM, "odom", qos.STATE),
+                                         (RouteCommand, ct.ROUTE_COMMAND, "command", qos.STATE),
+                                         (Image, ct.IMAGE, "image", qos.LOCKSTEP)):
+            self.create_subscription(cls, topic, lambda m, k=key: self._part(m, k), profile,
+                                     event_callbacks=qos.QUIET_SUB)
         self.get_logger().info(f"driver ready: {self.driver.name}")
 
     def _on_route(self, msg: Path):

@@ -61,8 +61,7 @@ class PatternInjectorNode(Node):
 
     async def _paint(self, pattern: Pattern) -> tuple[bool, str]:
         canvas = render(pattern)
-        if not self.world.service_is_ready() and \
-                not self.world.wait_for_service(timeout_sec=self.timeout_s):
+        if not self.world.wait_for_service(timeout_sec=self.timeout_s):
             return False, f"world service {self.world.srv_name} is not available"
         req = SetDecal.Request()
         if canvas[..., 3].any():

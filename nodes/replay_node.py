@@ -91,7 +91,7 @@ class ReplayNode(Node):
     def serve(self, seconds: float) -> None:
         """Wait ``seconds`` [s] answering this node's services (its parameters) meanwhile:
         playing holds the one thread, so its waits are where requests get served. (A second
-        thread spinning the node hung Ctrl-C of a looping replay.)"""
+        thread spinning the node let Ctrl-C die with a raw traceback, 1 run of 3.)"""
         if self._executor is None:
             self._executor = node_executor(self)
         deadline = time.monotonic() + seconds

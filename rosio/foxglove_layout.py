@@ -67,9 +67,11 @@ def preview(bag: Path, out: Path = PREVIEW_FILE) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
+    from visualization_msgs.msg import Marker
 
     from adverse_ros.bags import read_episode
     from adverse_ros.reports.views import camera_frames, draw_roads
+    from adverse_ros.world.scenarios import AttackRegion
 
     ep = read_episode(bag)
     msgs: dict[str, list] = {}
@@ -103,13 +105,11 @@ def preview(bag: Path, out: Path = PREVIEW_FILE) -> Path:
     top.plot(odom[:, 0], odom[:, 1], color="tab:blue", lw=2, label=ct.ODOM)
     top.plot(*odom[k], "o", color="tab:blue")
     for m in msgs.get(ct.PATCH_MARKER, []):
-        if m.type != 1:                                    # Marker.CUBE; DELETEALL: none
+        if m.type != Marker.CUBE:                          # DELETEALL: no patch this episode
             continue
-        yaw = 2 * np.arctan2(m.pose.orientation.z, m.pose.orientation.w)
-        fwd, left = np.array([np.cos(yaw), np.sin(yaw)]), np.array([-np.sin(yaw), np.cos(yaw)])
-        c = np.array([m.pose.position.x, m.pose.position.y])
-        h = m.scale.x / 2
-        sq = np.array([c + h * (a * fwd + b * left) for a, b in ((1, 1), (1, -1), (-1, -1), (-1, 1), (1, 1))])
+        region = AttackRegion(m.pose.position.x, m.pose.position.y,
+                              2 * np.arctan2(m.pose.orientation.z, m.pose.orientation.w), m.scale.x)
+        sq = np.vstack([region.corners(), region.corners()[:1]])
         top.fill(sq[:, 0], sq[:, 1], color=(m.color.r, m.color.g, m.color.b), alpha=m.color.a,
                  label=ct.PATCH_MARKER)
     both = np.vstack([route, odom])
