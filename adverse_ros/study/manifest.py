@@ -6,7 +6,9 @@
     <out>/results/               tables, figures and the results page (results.py)
 
 Resume: the same arguments give the same plan (plan.py), which must equal the manifest's
-(another scale or driver set is a ConfigError naming the difference), and the weights a
+(another scale or driver set is a ConfigError naming the difference) or only add campaigns
+to it (more seeds, say: the manifest is extended, the old campaigns keep what they hold and
+the manifest lists each extension); the weights a
 driver loads must be the ones the study began with. Each spec is then an ordinary resumable
 campaign: a worker claims a spec (a non-blocking flock, released when the worker dies),
 and ``Campaign.run`` / ``Transfer.run`` continue it where it stopped. A spec is complete
@@ -57,6 +59,12 @@ def git_commit() -> str:
     return out.stdout.strip() if out.returncode == 0 else ""
 
 
+def _write(path: Path, doc: dict) -> None:
+    tmp = path.with_suffix(".partial")
+    tmp.write_text(json.dumps(doc, indent=1))
+    os.replace(tmp, path)
+
+
 class Study:
     """The study in ``out`` for ``specs`` (plan.paper_plan). ``open`` writes the manifest on
     first use and checks it on every later one."""
@@ -78,11 +86,27 @@ class Study:
             doc = {"version": VERSION, **meta, "weights": weights, "commit": git_commit(),
                    "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
                    "specs": [s.to_dict() for s in specs]}
-            tmp = path.with_suffix(".partial")
-            tmp.write_text(json.dumps(doc, indent=1))
-            os.replace(tmp, path)
-        study.check(weights)
+            _write(path, doc)
+        study.check(weights, extend=True)
         return study
+
+    def _extend(self, weights: dict) -> int:
+        """Add the plan's new specs to the manifest when the plan keeps every spec it holds,
+        unchanged (a plan that changed or dropped one is left for check to refuse), and the
+        weights of drivers it did not run yet; returns the number of specs added."""
+        doc = self.manifest()
+        held = {s["name"]: s for s in doc.get("specs", [])}
+        planned = {s.name: json.loads(json.dumps(s.to_dict())) for s in self.specs}
+        added = [n for n in planned if n not in held]
+        if not added or any(planned.get(n) != d for n, d in held.items()):
+            return 0
+        doc["specs"] = list(planned.values())
+        doc["weights"] = {**weights, **doc.get("weights", {})}
+        doc.setdefault("extended", []).append(
+            {"added": added, "commit": git_commit(),
+             "at": datetime.now(timezone.utc).isoformat(timespec="seconds")})
+        _write(self.out / MANIFEST, doc)
+        return len(added)
 
     def manifest(self) -> dict:
         try:
@@ -91,24 +115,28 @@ class Study:
             raise ConfigError(f"{self.out / MANIFEST} is unreadable ({exc}); "
                               f"use a new --out") from None
 
-    def check(self, weights: dict | None = None) -> None:
+    def check(self, weights: dict | None = None, extend: bool = False) -> None:
         """ConfigError unless the manifest was planned from the same arguments, with the same
-        campaigns, and (when given) the drivers' weights are still the ones it began with."""
+        campaigns (extend: or a subset of them, then extended), and (when given) the drivers'
+        weights are still the ones it began with."""
         doc = self.manifest()
         for key, value in self.meta.items():
             if json.loads(json.dumps(value)) != doc.get(key):
                 raise ConfigError(f"study in {self.out} was planned with {key}="
                                   f"{json.dumps(doc.get(key))}, not {json.dumps(value)}; rerun "
                                   f"with the same arguments or use a new --out")
+        held = doc.get("weights", {})
+        for driver, digest in (weights or {}).items():
+            if (driver in held or not extend) and held.get(driver) != digest:
+                raise ConfigError(f"weights/{driver}.pt changed since the study in {self.out} "
+                                  f"began (commit {doc.get('commit', '?')[:12]}); finish it with "
+                                  f"those weights or use a new --out")
+        if extend and self._extend(weights or {}):
+            doc = self.manifest()
         planned = [s.to_dict() for s in self.specs]
         if json.loads(json.dumps(planned)) != doc.get("specs"):
             raise ConfigError(f"study in {self.out} holds another plan (the code's plan changed "
                               f"since it began); finish it with that code or use a new --out")
-        for driver, digest in (weights or {}).items():
-            if doc.get("weights", {}).get(driver) != digest:
-                raise ConfigError(f"weights/{driver}.pt changed since the study in {self.out} "
-                                  f"began (commit {doc.get('commit', '?')[:12]}); finish it with "
-                                  f"those weights or use a new --out")
 
     # -- state of the specs
     def folder(self, spec: Spec) -> Path:

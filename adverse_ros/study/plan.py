@@ -14,8 +14,8 @@ table3     BO two_lines per scenario x objective (path_deviation, the steering s
            side that makes the car leave its lane, abs_steer_diff); the second driver gets
            the abs_steer_diff row
 fig6       grid vs random vs BO at the default campaign's placement (intersection_right,
-           junction_turn, two_lines, abs_steer_diff): seeds 1-3 for random and BO; the grid
-           runs once (seed 1 orders its points when the budget is smaller than the grid)
+           junction_turn, two_lines, abs_steer_diff): seeds 1-5 for each; a grid the budget
+           walks whole runs once (a smaller budget walks a seeded shuffle of it)
 table4     the six hijack configurations (attack_config.HIJACKS), BO two_lines
 fig9       random double_line at the default placement (rotations of the successful ones)
 transfer   per problem (town, scenario, region), the top attacks of each campaign of one
@@ -43,7 +43,7 @@ STEER_SUM = {"left_turn": "steer_sum_right", "right_turn": "steer_sum_left",
              "intersection_right": "steer_sum_left", "intersection_straight": "steer_sum_left"}
 # The default campaign's placement (make run): where attacks exist here.
 PLACEMENT = {"town": "town_a", "scenario": "intersection_right", "region": "junction_turn"}
-FIG6_SEEDS = (1, 2, 3)
+FIG6_SEEDS = (1, 2, 3, 4, 5)      # 4 and 5 were added after the first three had run
 FIG6_OPTIMIZERS = ("grid", "random", "bo")
 
 
@@ -193,8 +193,9 @@ def _table3(b: Budgets, drivers) -> list[Spec]:
 
 def _fig6(b: Budgets, driver: str) -> list[Spec]:
     out = []
+    walks_all = b.fig6 == b.fig6_grid_res ** 4          # else a seeded shuffle: seeds differ
     for opt in FIG6_OPTIMIZERS:
-        for seed in (FIG6_SEEDS[:1] if opt == "grid" else FIG6_SEEDS):
+        for seed in (FIG6_SEEDS[:1] if opt == "grid" and walks_all else FIG6_SEEDS):
             cfg = AttackConfig(**PLACEMENT, driver=driver, optimizer=opt, budget=b.fig6,
                                warmup=b.fig6_warmup, grid_resolution=b.fig6_grid_res, seed=seed)
             out.append(Spec(f"fig6-{driver}-{opt}-s{seed}", "fig6", cfg, tag=opt))

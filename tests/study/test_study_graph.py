@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 from adverse_ros.store import CampaignStore
+from adverse_ros.study import paper_plan
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -36,6 +37,7 @@ def test_a_killed_study_resumes_where_it_stopped(tmp_path):
     out = tmp_path / "study"
     cmd = [sys.executable, "run_graph.py", "study", "paper", "--out", str(out), "--scale", "0.02",
            "--drivers", "expert", "--sections", "fig6", "--workers", "2", "--no-reports"]
+    planned = len(paper_plan(0.02, ("expert",), ("fig6",)))
     first = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                              text=True, start_new_session=True)
     deadline = time.monotonic() + 240
@@ -50,13 +52,13 @@ def test_a_killed_study_resumes_where_it_stopped(tmp_path):
     while _alive(out) and time.monotonic() < gone:
         time.sleep(0.5)
     assert not _alive(out), "workers outlived the study"
-    assert _complete(out) < 7                    # killed mid-way
+    assert _complete(out) < planned              # killed mid-way
 
     again = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=300)
     assert again.returncode == 0, again.stderr[-2000:]
-    assert "all 7 campaigns complete" in again.stdout
+    assert f"all {planned} campaigns complete" in again.stdout
     folders = sorted((out / "campaigns").iterdir())
-    assert len(folders) == 7
+    assert len(folders) == planned
     for folder in folders:
         with CampaignStore(folder / "campaign.sqlite") as store:
             rows = store.episodes()

@@ -1,5 +1,6 @@
 """The study folder: manifest checks, claims, the worker loop, resume after a kill, and the
 transfer re-runs, with a fake episode runner that writes real bags (no ROS graph)."""
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -137,6 +138,28 @@ def test_reopening_with_other_arguments_or_weights_is_refused(tmp_path, monkeypa
     monkeypatch.setattr(manifest_mod, "weights_digest", lambda d: "another" if d == "cil" else None)
     with pytest.raises(ConfigError, match="weights/cil.pt changed"):
         _study(tmp_path)
+
+
+def test_a_plan_that_only_adds_campaigns_extends_the_study_and_keeps_what_ran(tmp_path):
+    specs = paper_plan(0.02, DRIVERS, SECTIONS)
+    meta = {"study": "paper", "scale": 0.02, "drivers": list(DRIVERS), "sections": list(SECTIONS)}
+    first = [s for s in specs if not s.is_transfer][:2]
+    small = Study.open(tmp_path, first, meta)
+    small.work("expert", FakeRunner().bind, log=lambda _: None)
+    before = _rows(small)
+    assert before and not small.pending("expert")
+
+    grown = Study.open(tmp_path, specs, meta)             # more seeds, say: the same two first
+    doc = grown.manifest()
+    assert [s["name"] for s in doc["specs"]] == [s.name for s in specs]
+    assert doc["extended"][0]["added"] == [s.name for s in specs[2:]]
+    assert {s.name for s in grown.pending()} == {s.name for s in specs[2:]}
+    assert {n: r for n, r in _rows(grown).items() if n in before} == before
+
+    changed = [dataclasses.replace(first[0], tag="other")] + specs[1:]
+    with pytest.raises(ConfigError, match="another plan"):
+        Study.open(tmp_path, changed, meta)               # a kept spec changed: refused
+    assert Study.open(tmp_path, specs, meta).manifest() == doc    # nothing written by it
 
 
 def test_a_claim_is_exclusive_and_workers_skip_claimed_specs(tmp_path):

@@ -12,6 +12,7 @@ from adverse_ros.study import tables
 from adverse_ros.study.findings import (MIN_SUCCESSES, difference, findings, rotation_band,
                                         scenario_ordering, transfer_rate, verdict)
 from adverse_ros.study.results import collect, write_results
+from adverse_ros.study.plan import FIG6_SEEDS
 from adverse_ros.study.transfer import picks
 
 DRIVERS = ("cil", "rl")
@@ -290,7 +291,7 @@ def test_hijack_fig6_and_fig9_verdicts_say_what_they_leave_out(study):
     assert hijack["covers"].startswith("1 configuration, 1 more left out")
     assert hijack["verdict"] == "inconclusive"           # 0 successes counted, not 12
     bo = next(r for r in t["fig6_summary"] if r["optimizer"] == "bo")
-    assert (bo["runs"], bo["runs_left_out"], bo["unique_k"]) == (2, 1, 0)
+    assert (bo["runs"], bo["runs_left_out"], bo["unique_k"]) == (len(FIG6_SEEDS) - 1, 1, 0)
     assert "2 more left out" not in found["BO beats grid and random"]["covers"]
     assert "1 more left out" in found["BO beats grid and random"]["covers"]
     rot = found["successful double lines are rotated 90-115 deg"]
