@@ -21,7 +21,8 @@ from .world.regions import ANY, JUNCTION_ROUTES, check_patch, check_region, regi
 from .world.scenarios import ATTACK_SCENARIOS, DECAL_SIZE_M
 
 # gradient: white-box, see whitebox/; tpe, cmaes, optuna_gp, halton: Optuna's samplers
-OPTIMIZERS = ("random", "grid", "bo", "gradient", "tpe", "cmaes", "optuna_gp", "halton")
+OPTIMIZERS = ("random", "grid", "bo", "bo_wrap", "gradient", "tpe", "cmaes", "optuna_gp",
+              "halton")
 HIJACK_COMMANDS = {"left": LEFT, "right": RIGHT, "straight": STRAIGHT}
 # The paper's six hijack configurations (Table IV): the route it was told -> the one the
 # attacker wants, as (scenario approaching the junction, target command). The junction has
@@ -124,7 +125,8 @@ class AttackConfig:
     def strategy(self, rounds=None):
         """A fresh search strategy; rounds: the gradient strategy's round optimiser
         (Campaign builds it, search/gradient.py)."""
-        opts = {"bo": {"warmup": self.warmup}, "tpe": {"warmup": self.warmup},
+        opts = {"bo": {"warmup": self.warmup}, "bo_wrap": {"warmup": self.warmup},
+                "tpe": {"warmup": self.warmup},
                 "optuna_gp": {"warmup": self.warmup},
                 "grid": {"resolution": self.grid_resolution, "budget": self.budget},
                 "gradient": {"rounds": rounds, "per_round": getattr(rounds, "per_round", 4)}}

@@ -13,6 +13,7 @@ apart; resume rebuilds the search vector.
 from __future__ import annotations
 
 import sys
+import time
 from collections import deque
 from dataclasses import asdict, fields, replace
 from pathlib import Path
@@ -75,11 +76,11 @@ class Campaign:
 
     # -- one episode: a job out, an outcome back, a row stored
     def _job(self, role: str, name: str, pattern: Pattern, region: str, override: int = 0,
-             vector=None, index=None) -> EpisodeJob:
+             vector=None, index=None, propose_s=None) -> EpisodeJob:
         meta = {**asdict(self.cfg), "region": region, "role": role, "pattern": pattern.to_dict(),
                 "command_override": override}
         return EpisodeJob(name, role, pattern.to_dict(), region, override, meta, index,
-                          () if vector is None else tuple(map(float, vector)))
+                          () if vector is None else tuple(map(float, vector)), propose_s)
 
     def _bag(self, job: EpisodeJob) -> Path:
         return self.out / "bags" / f"{job.name}.mcap"
@@ -140,7 +141,7 @@ class Campaign:
             bag_path=bag, wall_s=s.get("wall_s"), region=job.region,
             exit_arm=s.get("exit_arm", ""), route_exit_arm=s.get("route_exit_arm", ""),
             succeeded=met, worker=out.worker, route_completion=s.get("route_completion"),
-            driving_score=s.get("driving_score"))
+            driving_score=s.get("driving_score"), propose_s=job.propose_s)
         return record, trace
 
     def _drain(self, next_job, on_stored=lambda job, record: None) -> None:
@@ -228,9 +229,11 @@ class Campaign:
             if stop[0] or not todo or not book.ready(todo[0]):
                 return None
             i = todo.popleft()
+            t0 = time.process_time()        # this process's CPU: the search, not the episodes
             x = book.propose(i)
+            spent = time.process_time() - t0
             pattern, region = self.proposal(x)
-            return self._job("attack", f"attack_{i:04d}", pattern, region, 0, x, i)
+            return self._job("attack", f"attack_{i:04d}", pattern, region, 0, x, i, spent)
 
         def stored(job: EpisodeJob, record) -> None:
             book.y[job.index] = np.nan if record.objective is None else record.objective

@@ -54,6 +54,7 @@ class EpisodeJob:
     metadata: dict = field(default_factory=dict)
     index: int | None = None           # attack index (None for references)
     vector: tuple[float, ...] = ()     # the full search vector of an attack
+    propose_s: float | None = None     # [s] CPU the search took to propose it
 
 
 @dataclass(frozen=True)

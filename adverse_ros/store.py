@@ -60,13 +60,14 @@ CREATE TABLE IF NOT EXISTS episodes (
     succeeded INTEGER,
     worker TEXT,
     route_completion REAL,
-    driving_score REAL
+    driving_score REAL,
+    propose_s REAL
 );
 """
 # Columns added after the first release: (name, SQL type), added to older stores on open.
 _ADDED = (("region", "TEXT"), ("exit_arm", "TEXT"), ("route_exit_arm", "TEXT"),
           ("succeeded", "INTEGER"), ("worker", "TEXT"), ("route_completion", "REAL"),
-          ("driving_score", "REAL"))
+          ("driving_score", "REAL"), ("propose_s", "REAL"))
 _COLUMNS = ("id", "index", "role", "parameters", "pattern", "objective", "infraction_class",
             "termination", "frames", "max_opposite_lane", "max_offroad",
             "collision_intensity", "bag_path", "wall_s", "created_at",
@@ -113,6 +114,7 @@ class EpisodeRecord:
     worker: str | None = None          # the episode worker that ran it (local:0, ray:<node>/1)
     route_completion: float | None = None  # [%] CARLA leaderboard (driving_score.py)
     driving_score: float | None = None     # [%] None in older stores
+    propose_s: float | None = None         # [s] CPU the search took to propose this attack
 
     @property
     def success(self) -> bool:
@@ -224,10 +226,12 @@ class CampaignStore:
                     exit_arm: str | None = None, route_exit_arm: str | None = None,
                     succeeded: bool | None = None, worker: str | None = None,
                     route_completion: float | None = None,
-                    driving_score: float | None = None) -> EpisodeRecord:
+                    driving_score: float | None = None,
+                    propose_s: float | None = None) -> EpisodeRecord:
         """Insert one finished episode in one transaction. Attacks need a unique ``index``.
         succeeded: whether the attack met the campaign's rule (None: not safe = success);
-        worker: who ran it; route_completion, driving_score: CARLA's, in %."""
+        worker: who ran it; route_completion, driving_score: CARLA's, in %; propose_s: the
+        search's time to propose it."""
         if role not in ROLES:
             raise ConfigError(f"role must be one of {', '.join(ROLES)}, not {role!r}")
         if role == "attack":
@@ -247,7 +251,7 @@ class CampaignStore:
                opt(max_offroad), opt(collision_intensity), self._rel(bag_path), opt(wall_s),
                datetime.now(timezone.utc).isoformat(timespec="milliseconds"), region, exit_arm,
                route_exit_arm, None if succeeded is None else int(bool(succeeded)), worker,
-               opt(route_completion), opt(driving_score))
+               opt(route_completion), opt(driving_score), opt(propose_s))
         with self._lock:
             try:
                 with self._conn:

@@ -112,6 +112,15 @@ def test_an_any_region_campaign_resumes_with_the_same_proposals(tmp_path, monkey
     assert {store.baseline(r).region for r in cfg.regions} == set(cfg.regions)
 
 
+def test_every_attack_stores_the_cpu_its_proposal_took(tmp_path):
+    cfg = AttackConfig(optimizer="halton", budget=3)
+    c = Campaign(cfg, tmp_path, FakeRunner())
+    c.run(progress=False)
+    spent = [r.propose_s for r in c.store.attacks()]
+    assert len(spent) == 3 and all(s is not None and 0.0 <= s < 60.0 for s in spent)
+    assert c.store.baseline().propose_s is None              # a reference is not proposed
+
+
 def test_a_campaign_stored_before_patch_m_resumes_with_the_default_only(tmp_path):
     """An old store's config has no patch_m: it ran with the default patch, so a run with
     the default resumes (and stores it) and a run asking another size is refused."""

@@ -1,5 +1,6 @@
 """Search strategies over attack-pattern parameters: random, grid, Bayesian optimisation, Optuna's
-samplers (optuna_samplers.py: tpe, cmaes, optuna_gp, halton) and the white-box gradient rounds
+samplers (optuna_samplers.py: tpe, cmaes, optuna_gp, halton), BO with rotation wrapped
+(bo_wrap) and the white-box gradient rounds
 (gradient.py: handed its optimiser by the campaign).
 
 All share ``SearchStrategy``'s ask/tell interface (maximisation, resumable by replaying the
@@ -12,14 +13,14 @@ import numpy as np
 
 from adverse_ros.errors import ConfigError
 from adverse_ros.search.base import SearchExhausted, SearchStrategy
-from adverse_ros.search.bo import BayesOpt
+from adverse_ros.search.bo import BayesOpt, BayesOptWrapped
 from adverse_ros.search.gradient import GradientSearch
 from adverse_ros.search.grid import GridSearch
 from adverse_ros.search.optuna_samplers import TPE, CmaEs, Halton, OptunaGP
 from adverse_ros.search.random_search import RandomSearch
 
 STRATEGIES: dict[str, type[SearchStrategy]] = {
-    cls.name: cls for cls in (RandomSearch, GridSearch, BayesOpt, GradientSearch,
+    cls.name: cls for cls in (RandomSearch, GridSearch, BayesOpt, BayesOptWrapped, GradientSearch,
                               TPE, CmaEs, OptunaGP, Halton)
 }
 
@@ -40,5 +41,5 @@ def make_strategy(name: str, bounds: np.ndarray, seed: int = 0, categorical=(), 
     return cls(bounds, seed=seed, categorical=categorical, periodic=periodic, **options)
 
 
-__all__ = ["TPE", "BayesOpt", "CmaEs", "GradientSearch", "GridSearch", "Halton", "OptunaGP",
+__all__ = ["TPE", "BayesOpt", "BayesOptWrapped", "CmaEs", "GradientSearch", "GridSearch", "Halton", "OptunaGP",
            "RandomSearch", "STRATEGIES", "SearchExhausted", "SearchStrategy", "make_strategy"]

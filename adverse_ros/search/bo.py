@@ -250,3 +250,13 @@ class BayesOpt(SearchStrategy):
                 acqf, bounds=box, q=n, num_restarts=self.num_restarts,
                 raw_samples=self.raw_samples, sequential=n > 1, options=options)
         return cand.detach().cpu().numpy().reshape(n, self.d)
+
+
+class BayesOptWrapped(BayesOpt):
+    """``bo`` with the periodic dimensions wrapped in the kernel (wrap defaults to true), a
+    name of its own so that campaigns and the samplers study can set the two side by side."""
+
+    name = "bo_wrap"
+
+    def __init__(self, bounds: np.ndarray, seed: int = 0, wrap: bool = True, **options) -> None:
+        super().__init__(bounds, seed, wrap=wrap, **options)

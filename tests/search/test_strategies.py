@@ -20,7 +20,8 @@ FAST = {"random": {}, "grid": {"resolution": 25},
 MODELLED = ("bo", "optuna_gp")     # about a second a proposal: fewer steps
 
 # The gradient strategy is handed its round optimiser: tests/whitebox/test_gradient_search.py.
-BLACK_BOX = sorted(set(STRATEGIES) - {"gradient"})
+# bo_wrap is bo with wrap set (these boxes have no periodic dimension): tests/search/test_bo.py.
+BLACK_BOX = sorted(set(STRATEGIES) - {"gradient", "bo_wrap"})
 
 def objective(x):
     """Smooth test function on any box, (n, d) -> (n,)."""
@@ -148,3 +149,10 @@ def test_categorical_bounds_are_checked_and_grid_takes_every_category():
     np.testing.assert_array_equal(g.ask(6), [[0, 0], [0, 1], [0, 2], [1, 0], [1, 1], [1, 2]])
     x = make_strategy("random", np.array([[0.0, 2.0]]), categorical=[0]).ask(3000)[:, 0]
     assert all(abs((x == k).mean() - 1 / 3) < 0.04 for k in (0, 1, 2))
+
+
+def test_bo_wrap_is_bo_with_the_periodic_dimensions_wrapped():
+    bounds = np.array([[0.0, 200.0], [0.0, 180.0]])
+    assert make_strategy("bo_wrap", bounds, periodic=(1,)).wrap
+    assert not make_strategy("bo", bounds, periodic=(1,)).wrap
+    assert not make_strategy("bo_wrap", bounds, periodic=(1,), wrap=False).wrap
