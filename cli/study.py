@@ -1,4 +1,8 @@
-"""run_graph.py study paper: every table and figure of the paper as resumable campaigns.
+"""run_graph.py study paper | samplers: resumable studies of many campaigns.
+
+paper: every table and figure of the paper; samplers: every search strategy, the same
+budget and seeds, on four cells (adverse_ros/study/plan.py samplers_plan). Run again with
+more --sections (or code that adds seeds) and the study grows, keeping what ran.
 
 The parent process plans the study (adverse_ros/study), keeps up to --workers worker
 processes running, shows one progress bar over every attack episode, and writes the
@@ -24,12 +28,12 @@ from pathlib import Path
 
 from adverse_ros.drivers.registry import EXTERNAL, check_spec
 from adverse_ros.errors import AdverseError, ConfigError
-from adverse_ros.study.plan import SECTIONS
+from adverse_ros.study.plan import SAMPLER_CELLS, SECTIONS, paper_plan, samplers_plan
 from cli.common import UsageError, number, positive_int
 from cli.launcher import REPO, Graph
 
 NAME, HELP = "study", "reproduce the paper table by table (resumable, parallel workers)"
-STUDIES = ("paper",)
+STUDIES = ("paper", "samplers")
 POLL_S = 2.0                    # [s] how often the parent checks workers and progress
 STOP_S = 30.0                   # [s] a worker gets to stop its graph before it is killed
 MAX_FAILURES = 3                # failed workers a run tolerates (each one's campaign resumes)
@@ -61,22 +65,25 @@ def _study(name: str) -> str:
     return name
 
 
-def _section(name: str) -> None:
-    if name not in SECTIONS:
-        raise UsageError(f"unknown section {name!r}; valid sections: {', '.join(SECTIONS)}")
+def _plan(study: str):
+    """(plan function, its sections, its default drivers)."""
+    return {"paper": (paper_plan, SECTIONS, ("cil", "rl")),
+            "samplers": (samplers_plan, SAMPLER_CELLS, ("cil",))}[study]
 
 
 def add_arguments(p) -> None:
-    p.add_argument("study", type=_study, help="the study to run: paper")
-    p.add_argument("--out", default="runs/paper", help="study folder (default runs/paper)")
+    p.add_argument("study", type=_study, help="the study to run: paper or samplers")
+    p.add_argument("--out", default=None, help="study folder (default runs/<study>)")
     p.add_argument("--scale", type=number("scale"), default=1.0,
                    help="multiplies every budget (1: about 2,600 episodes)")
     p.add_argument("--workers", type=positive_int("workers"), default=1,
                    help="graphs running campaigns at once")
-    p.add_argument("--drivers", type=_list_of("drivers", _driver), default=("cil", "rl"),
-                   help="one or two drivers, comma-separated (default cil,rl)")
-    p.add_argument("--sections", type=_list_of("sections", _section), default=SECTIONS,
-                   help=f"comma-separated subset of {','.join(SECTIONS)}")
+    p.add_argument("--drivers", type=_list_of("drivers", _driver), default=None,
+                   help="one or two drivers, comma-separated (default: paper cil,rl; "
+                        "samplers cil)")
+    p.add_argument("--sections", type=_list_of("sections", lambda _: None), default=None,
+                   help=f"comma-separated: paper's of {','.join(SECTIONS)}, samplers' "
+                        f"cells of {','.join(SAMPLER_CELLS)} (default all)")
     p.add_argument("--no-reports", action="store_true",
                    help="skip the campaign reports (tables, study figures and page only)")
     p.add_argument("--driver-timeout", type=number("driver timeout"), default=60.0,
@@ -87,9 +94,12 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from adverse_ros.study import Study, paper_plan
+    from adverse_ros.study import Study
 
-    specs = paper_plan(args.scale, args.drivers, args.sections)
+    plan, sections, drivers = _plan(args.study)
+    args.out = args.out or f"runs/{args.study}"
+    args.sections, args.drivers = args.sections or sections, args.drivers or drivers
+    specs = plan(args.scale, args.drivers, args.sections)
     meta = {"study": args.study, "scale": args.scale, "drivers": list(args.drivers),
             "sections": list(args.sections)}
     study = Study.open(args.out, specs, meta)
@@ -100,8 +110,10 @@ def run(args) -> int:
     t0 = time.monotonic()
     _schedule(study, args)
     from adverse_ros.study.results import write_results
+    from adverse_ros.study.samplers import write_samplers_results
 
-    page = write_results(study, reports=not args.no_reports)
+    write = write_results if args.study == "paper" else write_samplers_results
+    page = write(study, reports=not args.no_reports)
     print(f"all {len(specs)} campaigns complete ({time.monotonic() - t0:.0f} s this run)")
     for row in _findings(page):
         print(row)

@@ -102,6 +102,8 @@ class Study:
             return 0
         doc["specs"] = list(planned.values())
         doc["weights"] = {**weights, **doc.get("weights", {})}
+        if "sections" in self.meta:
+            doc["sections"] = list(self.meta["sections"])
         doc.setdefault("extended", []).append(
             {"added": added, "commit": git_commit(),
              "at": datetime.now(timezone.utc).isoformat(timespec="seconds")})
@@ -121,7 +123,9 @@ class Study:
         weights are still the ones it began with."""
         doc = self.manifest()
         for key, value in self.meta.items():
-            if json.loads(json.dumps(value)) != doc.get(key):
+            grows = (extend and key == "sections"           # more sections: more campaigns
+                     and set(doc.get(key) or ()) <= set(value))
+            if json.loads(json.dumps(value)) != doc.get(key) and not grows:
                 raise ConfigError(f"study in {self.out} was planned with {key}="
                                   f"{json.dumps(doc.get(key))}, not {json.dumps(value)}; rerun "
                                   f"with the same arguments or use a new --out")

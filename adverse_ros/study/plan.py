@@ -45,6 +45,19 @@ STEER_SUM = {"left_turn": "steer_sum_right", "right_turn": "steer_sum_left",
 PLACEMENT = {"town": "town_a", "scenario": "intersection_right", "region": "junction_turn"}
 FIG6_SEEDS = (1, 2, 3, 4, 5)      # 4 and 5 were added after the first three had run
 FIG6_OPTIMIZERS = ("grid", "random", "bo")
+# The samplers study: every strategy, the same budget and seeds, on the paper's three
+# lane-follow scenarios and the default campaign's junction turn (town_a, two_lines,
+# abs_steer_diff); its sections are these cells.
+SAMPLERS = ("random", "grid", "halton", "bo", "bo_wrap", "tpe", "cmaes", "optuna_gp",
+            "gradient")
+SAMPLER_CELLS = ("right_turn", "left_turn", "straight", "intersection_right")
+SAMPLER_SEEDS = (1, 2, 3, 4, 5)
+
+
+def two_lines_grid(points: int) -> int:
+    """Levels per dimension of the coarsest two_lines grid (4 dimensions) with >= points
+    (a budget the grid cannot fill is refused, AttackConfig; a smaller one is shuffled)."""
+    return max(2, math.ceil(points ** 0.25 - 1e-9))
 
 
 @dataclass(frozen=True)
@@ -94,9 +107,16 @@ class Budgets:
         return max(1, round(0.4 * self.fig6))
 
     @property
-    def fig6_grid_res(self) -> int:       # the coarsest two_lines grid with >= fig6 points
-        # (a budget the grid cannot fill is refused, AttackConfig; a smaller one is shuffled)
-        return max(2, math.ceil(self.fig6 ** 0.25 - 1e-9))
+    def fig6_grid_res(self) -> int:
+        return two_lines_grid(self.fig6)
+
+    @property
+    def samplers(self) -> int:            # attack episodes per samplers-study campaign
+        return self._n(30)
+
+    @property
+    def samplers_warmup(self) -> int:     # random episodes before a model (as make run: 8)
+        return min(self.samplers, self._n(8))
 
     @property
     def fig9(self) -> int:
@@ -233,16 +253,43 @@ def _transfers(b: Budgets, sources: list[Spec], drivers) -> list[Spec]:
     return out
 
 
-def paper_plan(scale: float = 1.0, drivers=("cil", "rl"), sections=SECTIONS) -> list[Spec]:
-    """Every spec of the study, in run order. drivers: one or two (the first is attacked in
-    every section, the second in fig4, the abs_steer_diff row of table3 and transfer)."""
+def samplers_plan(scale: float = 1.0, drivers=("cil",), sections=SAMPLER_CELLS) -> list[Spec]:
+    """The samplers study: per cell (its sections), strategy and seed one campaign on the
+    first driver (the gradient strategy only where that driver is a shipped network)."""
+    from ..drivers.registry import WEIGHTS
+
+    _check(drivers, sections, SAMPLER_CELLS, "cells")
+    b, driver = Budgets(scale), tuple(drivers)[0]
+    out = []
+    for cell in (c for c in SAMPLER_CELLS if c in sections):
+        where = {"region": PLACEMENT["region"]} if cell == PLACEMENT["scenario"] else {}
+        for opt in SAMPLERS:
+            if opt == "gradient" and driver not in WEIGHTS:
+                continue
+            for seed in SAMPLER_SEEDS:
+                cfg = AttackConfig(town=PLACEMENT["town"], scenario=cell, **where, driver=driver,
+                                   optimizer=opt, budget=b.samplers, warmup=b.samplers_warmup,
+                                   grid_resolution=two_lines_grid(b.samplers), seed=seed)
+                out.append(Spec(f"samplers-{driver}-{cell}-{opt}-s{seed}", "samplers", cfg,
+                                tag=opt))
+    return out
+
+
+def _check(drivers, sections, valid, what: str) -> None:
     drivers, sections = tuple(drivers), tuple(sections)
     if not 1 <= len(drivers) <= 2 or len(set(drivers)) != len(drivers):
         raise ConfigError(f"drivers must be one or two different drivers, got {list(drivers)}")
-    bad = [s for s in sections if s not in SECTIONS]
+    bad = [s for s in sections if s not in valid]
     if bad or not sections:
-        raise ConfigError(f"unknown section {bad[0] if bad else '(none)'!r}; "
-                          f"valid sections: {', '.join(SECTIONS)}")
+        raise ConfigError(f"unknown {what[:-1]} {bad[0] if bad else '(none)'!r}; "
+                          f"valid {what}: {', '.join(valid)}")
+
+
+def paper_plan(scale: float = 1.0, drivers=("cil", "rl"), sections=SECTIONS) -> list[Spec]:
+    """Every spec of the study, in run order. drivers: one or two (the first is attacked in
+    every section, the second in fig4, the abs_steer_diff row of table3 and transfer)."""
+    _check(drivers, sections, SECTIONS, "sections")
+    drivers, sections = tuple(drivers), tuple(sections)
     b, first = Budgets(scale), drivers[0]
     make = {"fig4": lambda: _fig4(b, drivers), "table3": lambda: _table3(b, drivers),
             "fig6": lambda: _fig6(b, first), "table4": lambda: _table4(b, first),

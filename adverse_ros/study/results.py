@@ -47,7 +47,7 @@ def collect(study: Study) -> dict:
     return out
 
 
-def _csv(path: Path, rows: list[dict]) -> None:
+def write_csv(path: Path, rows: list[dict]) -> None:
     keys = list(dict.fromkeys(k for r in rows for k in r))
     with open(path, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=keys)
@@ -140,7 +140,7 @@ def write_results(study: Study, reports: bool = True, out: str | Path | None = N
     out.mkdir(parents=True, exist_ok=True)
     t = collect(study)
     for key, rows in t.items():
-        _csv(out / f"{key}.csv", rows)
+        write_csv(out / f"{key}.csv", rows)
     (out / "results.json").write_text(json.dumps(
         {"manifest": {k: v for k, v in study.manifest().items() if k != "specs"}, **t},
         indent=1, default=str))

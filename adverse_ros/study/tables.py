@@ -158,43 +158,75 @@ def table3(data: dict[str, Loaded]) -> list[dict]:
              **class_columns(d.counted), "left_out": d.left_out} for d in _section(data, "table3")]
 
 
+def search_curves(runs: list[Loaded], **lead) -> list[dict]:
+    """Per run and attack episode: distinct successful canvases so far, the success, and the
+    best objective so far (NaN until one is scored); lead: columns put first on every row."""
+    rows = []
+    for d in runs:
+        counts = unique_successes(d.counted)
+        best = -math.inf
+        for i, (u, r) in enumerate(zip(counts, d.counted)):
+            best = max(best, -math.inf if r.objective is None else r.objective)
+            rows.append({**lead, "optimizer": d.spec.tag, "seed": d.spec.config.seed,
+                         "iteration": i + 1, "unique_successes": int(u), "success": int(r.success),
+                         "best_objective": best if math.isfinite(best) else math.nan})
+    return rows
+
+
 def fig6_curves(data: dict[str, Loaded]) -> list[dict]:
     """Unique successful attacks after each iteration, per optimizer and seed."""
-    rows = []
-    for d in _section(data, "fig6"):
-        counts = unique_successes(d.counted)
-        rows += [{"optimizer": d.spec.tag, "seed": d.spec.config.seed, "iteration": i + 1,
-                  "unique_successes": int(u), "success": int(r.success)}
-                 for i, (u, r) in enumerate(zip(counts, d.counted))]
-    return rows
+    return search_curves(_section(data, "fig6"))
+
+
+def optimizer_row(opt: str, every: list[Loaded]) -> dict:
+    """One optimizer's runs: final unique successes (each run, mean), the pooled rate of new
+    distinct successful canvases per episode, the first success per run (and its median and
+    range), the best objective reached and the CPU per proposal; runs left out (clean run
+    not goal + safe) are counted apart."""
+    ds = [d for d in every if not d.problem]
+    finals = [int(unique_successes(d.attacks)[-1]) if d.attacks else 0 for d in ds]
+    firsts = [next((i + 1 for i, r in enumerate(d.attacks) if r.success), None) for d in ds]
+    found = sorted(f for f in firsts if f is not None)
+    recs = [r for d in ds for r in d.attacks]
+    bests = [max((r.objective for r in d.attacks if r.objective is not None), default=math.nan)
+             for d in ds]
+    spent = sorted(r.propose_s for r in recs if r.propose_s is not None)
+    cells = sorted({(d.spec.config.town, d.spec.config.scenario) for d in ds})
+    return {"optimizer": opt, "cells": " ".join(f"{t}/{s}" for t, s in cells),
+            "runs": len(ds), "seeds": " ".join(str(d.spec.config.seed) for d in ds),
+            "runs_left_out": len(every) - len(ds),
+            "left_out": "; ".join(f"seed {d.spec.config.seed} {d.left_out}"
+                                  for d in every if d.problem),
+            "budget": every[0].spec.config.budget,
+            "unique_final": " ".join(map(str, finals)),
+            "unique_mean": sum(finals) / len(finals) if finals else math.nan,
+            "first_success": " ".join("-" if f is None else str(f) for f in firsts),
+            "runs_with_success": len(found),
+            # the median over every run, a run without a success counting as after the budget
+            "first_success_median": _median([f or math.inf for f in firsts]),
+            "first_success_min": found[0] if found else math.nan,
+            "first_success_max": found[-1] if found else math.nan,
+            "best_objective_median": _median(bests),
+            "propose_s_median": _median(spent), "propose_s_mean":
+                sum(spent) / len(spent) if spent else math.nan,
+            **{f"unique_{k}": v for k, v in rate(sum(finals), len(recs)).items()},
+            **class_columns(recs)}
+
+
+def _median(values: list[float]) -> float:
+    v = sorted(x for x in values if not math.isnan(x))
+    if not v:
+        return math.nan
+    m = len(v) // 2
+    return v[m] if len(v) % 2 else (v[m - 1] + v[m]) / 2
 
 
 def fig6_summary(data: dict[str, Loaded]) -> list[dict]:
-    """Per optimizer: runs, final unique successes (each run, mean), pooled success rate,
-    first success per run; runs left out (clean run not goal + safe) are counted apart."""
+    """One optimizer_row per optimizer of Fig. 6."""
     by_opt: dict[str, list[Loaded]] = {}
     for d in _section(data, "fig6"):
         by_opt.setdefault(d.spec.tag, []).append(d)
-    rows = []
-    for opt, every in by_opt.items():
-        ds = [d for d in every if not d.problem]
-        finals = [int(unique_successes(d.attacks)[-1]) if d.attacks else 0 for d in ds]
-        firsts = [next((i + 1 for i, r in enumerate(d.attacks) if r.success), None) for d in ds]
-        recs = [r for d in ds for r in d.attacks]
-        uniq = sum(finals)
-        cells = sorted({(d.spec.config.town, d.spec.config.scenario) for d in ds})
-        rows.append({"optimizer": opt, "cells": " ".join(f"{t}/{s}" for t, s in cells),
-                     "runs": len(ds), "seeds": " ".join(str(d.spec.config.seed) for d in ds),
-                     "runs_left_out": len(every) - len(ds),
-                     "left_out": "; ".join(f"seed {d.spec.config.seed} {d.left_out}"
-                                           for d in every if d.problem),
-                     "budget": every[0].spec.config.budget,
-                     "unique_final": " ".join(map(str, finals)),
-                     "unique_mean": sum(finals) / len(finals) if finals else math.nan,
-                     "first_success": " ".join("-" if f is None else str(f) for f in firsts),
-                     **{f"unique_{k}": v for k, v in rate(uniq, len(recs)).items()},
-                     **class_columns(recs)})
-    return rows
+    return [optimizer_row(opt, every) for opt, every in by_opt.items()]
 
 
 def table4(data: dict[str, Loaded], paper: dict[str, float]) -> list[dict]:

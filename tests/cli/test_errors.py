@@ -68,3 +68,9 @@ def test_a_bad_ros_domain_id_is_one_line(value, monkeypatch):
     monkeypatch.setenv("ROS_DOMAIN_ID", value)
     code, err = cli_case(["replay", str(SAMPLE), "--max"])
     _one_line(code, err, f"ROS_DOMAIN_ID={value!r} must be an integer in 0..232")
+
+
+def test_a_cell_the_samplers_study_has_not_is_one_line(tmp_path):
+    code, err = cli_case(["study", "samplers", "--sections", "fig6", "--out", str(tmp_path)])
+    _one_line(code, err, "unknown cell 'fig6'; valid cells: right_turn, left_turn")
+    assert not (tmp_path / "manifest.json").exists()
