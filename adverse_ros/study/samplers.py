@@ -7,8 +7,9 @@ physical attacks first, on the same cells, budget and seeds (plan.samplers_plan)
                                     seeds), new distinct successful canvases per episode with a
                                     95 % interval, best objective, CPU per proposal
     <out>/results/curves.csv        per run and episode: distinct successes, best objective
-    <out>/results/comparisons.csv   each strategy against random; bo_wrap and gradient
-                                    against bo (findings.verdict's rules, MIN_SUCCESSES)
+    <out>/results/comparisons.csv   each strategy against random and against bo
+                                    (findings.verdict's rules, MIN_SUCCESSES), and the
+                                    default campaign's strategy by the rule of DEFAULT
     <out>/results/figures/samplers.png
 
 Each cell is kept apart in the table; the comparisons pool the cells both strategies ran.
@@ -30,9 +31,15 @@ from .plan import SAMPLERS
 from .results import md_table, write_csv
 
 DPI = 100
-# Comparisons made, fixed before the run: every strategy against random search; the two
-# variants of BO (the periodic kernel, the white-box gradient) against plain BO.
-PAIRS = [(s, "random") for s in SAMPLERS if s != "random"] + [("bo_wrap", "bo"), ("gradient", "bo")]
+# Comparisons made, fixed before the run: every strategy against random search and against
+# BO (the default campaign's).
+PAIRS = ([(s, "random") for s in SAMPLERS if s != "random"]
+         + [(s, "bo") for s in SAMPLERS if s not in ("bo", "random")])
+DEFAULT = "bo"
+# The default campaign's strategy changes only to a black-box strategy (the default attack
+# must work against any driver, external nodes included: not gradient) whose "beats bo" is
+# confirmed, pooled over the cells run; of several, the one with the highest rate. Fixed
+# before the run.
 
 
 def _loaded(study: Study) -> list[tables.Loaded]:
@@ -63,13 +70,27 @@ def comparisons(rows: list[dict]) -> list[dict]:
             continue
         ka, na = (sum(ra[c][f"unique_{x}"] for c in both) for x in ("k", "n"))
         kb, nb = (sum(rb[c][f"unique_{x}"] for c in both) for x in ("k", "n"))
-        out.append({"finding": f"{a} beats {b}", "cells": " ".join(both),
+        out.append({"finding": f"{a} beats {b}", "strategy": a, "against": b,
+                    "rate": ka / na, "cells": " ".join(both),
                     "ours": f"{a} {show(ka, na)}, {b} {show(kb, nb)}; "
                             f"{a} - {b} {show_diff((ka, na), (kb, nb))}",
                     "verdict": verdict((ka, na), (kb, nb)),
                     "covers": covers(len(both), ka + kb),
                     "first_success": f"{a} {_firsts(ra, both)}; {b} {_firsts(rb, both)}"})
     return out
+
+
+def default_choice(pairs: list[dict]) -> dict:
+    """The default campaign's strategy by the rule above, as a row like the comparisons'."""
+    won = [p for p in pairs if p["against"] == DEFAULT and p["verdict"] == "confirmed"
+           and p["strategy"] != "gradient"]
+    best = max(won, key=lambda p: p["rate"], default=None)
+    name = best["strategy"] if best else DEFAULT
+    why = (f"{name} beats {DEFAULT} (confirmed)" if best else
+           f"no black-box strategy is confirmed to beat {DEFAULT}")
+    return {"finding": "the default campaign's strategy", "cells": best["cells"] if best else "",
+            "ours": why, "verdict": name, "covers": best["covers"] if best else "",
+            "first_success": ""}
 
 
 def _firsts(by_cell: dict, cells: list[str]) -> str:
@@ -102,6 +123,7 @@ def figure(curve_rows: list[dict]):
                 axes[0, j].plot(x, np.nanmedian(best, 0), label=f"{opt} ({len(seeds)})", **style)
             axes[1, j].plot(x, uniq.mean(0), **style)
         axes[0, j].set_title(cell, fontsize=9)
+        axes[1, j].set_ylim(0, max(1.0, axes[1, j].get_ylim()[1]))   # counts: never below 0
         axes[1, j].set_xlabel("attack episode")
         for ax in axes[:, j]:
             ax.grid(alpha=0.3)
@@ -173,6 +195,7 @@ def write_samplers_results(study: Study, reports: bool = False,
     runs = _loaded(study)
     rows, curve_rows = summary(runs), curves(runs)
     pairs = comparisons(rows)
+    pairs.append(default_choice(pairs))
     for name, data in (("samplers", rows), ("curves", curve_rows), ("comparisons", pairs)):
         write_csv(out / f"{name}.csv", data)
     (out / "results.json").write_text(json.dumps(

@@ -10,7 +10,7 @@ from adverse_ros.patterns import family
 from adverse_ros.store import CampaignStore
 from adverse_ros.study import Study
 from adverse_ros.study.plan import SAMPLER_CELLS, SAMPLER_SEEDS, SAMPLERS, samplers_plan
-from adverse_ros.study.samplers import comparisons, summary, write_samplers_results
+from adverse_ros.study.samplers import comparisons, default_choice, summary, write_samplers_results
 from adverse_ros.study.tables import load
 
 
@@ -92,6 +92,10 @@ def test_tables_comparisons_figure_and_page_from_the_stores(tmp_path):
     assert pairs["bo beats random"]["cells"] == "intersection_right"
     assert pairs["bo beats random"]["verdict"] == "confirmed"
     assert "bo_wrap beats bo" not in pairs                      # bo_wrap ran nowhere
+    assert default_choice(list(pairs.values()))["verdict"] == "bo"     # nothing beat bo
+    beaten = {**pairs["bo beats random"], "strategy": "tpe", "against": "bo"}
+    assert default_choice([beaten])["verdict"] == "tpe"
+    assert default_choice([{**beaten, "strategy": "gradient"}])["verdict"] == "bo"  # white-box
 
     page = write_samplers_results(study)
     text = page.read_text()
