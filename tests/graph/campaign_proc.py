@@ -76,12 +76,18 @@ class CampaignProcess:
         db = self.out / "campaign.sqlite"
         if not db.exists():
             return []
+        # A short busy timeout: a poll that meets the writer's lock returns at once and the
+        # caller polls again (5 s blocks could hold a waiting test past its moment).
+        c = None
         try:
-            with sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5) as c:
-                return c.execute('SELECT "index", worker FROM episodes WHERE role = ? '
-                                 'ORDER BY "index"', ("attack",)).fetchall()
-        except sqlite3.OperationalError:              # the table is being created
+            c = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=0.2)
+            return c.execute('SELECT "index", worker FROM episodes WHERE role = ? '
+                             'ORDER BY "index"', ("attack",)).fetchall()
+        except sqlite3.OperationalError:              # being created, or locked just now
             return []
+        finally:
+            if c is not None:
+                c.close()
 
 
 def expected_parameters(cfg: AttackConfig) -> list[list[float]]:

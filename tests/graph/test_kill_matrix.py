@@ -13,6 +13,7 @@ every bag holds all its frames.
 import os
 import signal
 import time
+from dataclasses import replace
 
 import pytest
 
@@ -94,16 +95,25 @@ def test_a_killed_attacker_takes_every_worker_and_node_with_it_and_the_rerun_res
     check_campaign(tmp_path / "c", CFG)
 
 
+# Ctrl-C must land mid-campaign: the expert's episodes take about 1.5 s, so five attacks
+# left a 6 s window, which a test process starved by a loaded machine once missed (the
+# campaign had completed and exited 0). Twelve leave about 17 s idle.
+CTRL_C_BUDGET = 12
+
+
 def test_ctrl_c_mid_campaign_is_one_line_stops_every_node_and_the_rerun_resumes(tmp_path):
-    camp = CampaignProcess(tmp_path / "c", *ARGS, "--workers", "1")
+    args = [*ARGS[:-4], "--budget", str(CTRL_C_BUDGET), *ARGS[-2:]]
+    camp = CampaignProcess(tmp_path / "c", *args, "--workers", "1")
     camp.until(lambda: len(camp.pids) == 1, 240, "the worker up")
     camp.until(lambda: len(camp.rows()) >= 1, 240, "a stored attack")
     os.kill(camp.proc.pid, signal.SIGINT)                  # what Ctrl-C sends the attacker
-    assert camp.finish() == 130
+    code = camp.finish()
+    assert len(camp.rows()) < CTRL_C_BUDGET, "the campaign completed before Ctrl-C reached it"
+    assert code == 130
     assert camp.stderr[-1] == "run_graph.py: interrupted; every node stopped", camp.stderr[-3:]
     assert not any("Traceback" in x for x in camp.stderr)
     pids = [p for worker in camp.pids.values() for p in worker.values()]
     assert not [p for p in pids if _alive(p)], camp.pids
-    again = CampaignProcess(tmp_path / "c", *ARGS, "--workers", "1")
+    again = CampaignProcess(tmp_path / "c", *args, "--workers", "1")
     assert again.finish() == 0, again.stderr[-5:]
-    check_campaign(tmp_path / "c", CFG)
+    check_campaign(tmp_path / "c", replace(CFG, budget=CTRL_C_BUDGET))
