@@ -132,9 +132,9 @@ def figure(curve_rows: list[dict]):
     handles, labels = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="center right", fontsize=8, title="strategy (seeds)",
                title_fontsize=8)
-    fig.suptitle("Which sampler finds attacks first (two_lines, abs_steer_diff, town_a)",
+    fig.suptitle("Which sampler finds attacks first\n(town_a, two_lines, abs_steer_diff)",
                  fontsize=10)
-    fig.tight_layout(rect=(0, 0, 1 - 1.2 / (3.6 * len(cells) + 1.2), 0.96))
+    fig.tight_layout(rect=(0, 0, 1 - 1.2 / (3.6 * len(cells) + 1.2), 0.93))
     return fig
 
 
@@ -148,7 +148,7 @@ def _cell_view(r: dict) -> dict:
             "first": first, "with": f"{r['runs_with_success']}/{r['runs']}",
             "per_run": r["unique_final"], "rate": rate,
             "best": _fmt(r["best_objective_median"], 2),
-            "cpu": _fmt(r["propose_s_median"], 3), "left_out": r["left_out"]}
+            "cpu": _fmt(r["propose_s_mean"], 3), "left_out": r["left_out"]}
 
 
 def _fmt(v: float, digits: int = 1) -> str:
@@ -169,7 +169,8 @@ def render(study: Study, rows: list[dict], pairs: list[dict], fig: str | None) -
              "canvas once (a hash of the canvas). First success: the attack episode of the "
              "first success, median over the seeds (a run without one counts as after the "
              "budget) and the range over the runs that had one. CPU: the campaign process's "
-             "CPU to propose one attack (median).", "",
+             "CPU to propose one attack, the mean (a round-based strategy spends it on "
+             "one proposal in a round; the median is in samplers.csv).", "",
              "## Comparisons (rules fixed before the run)", "",
              md_table(pairs, [("finding", "comparison"), ("ours", "ours"),
                                ("verdict", "verdict"), ("covers", "covers")]), ""]
@@ -182,7 +183,8 @@ def render(study: Study, rows: list[dict], pairs: list[dict], fig: str | None) -
                                ("per_run", "distinct successes per run"),
                                ("rate", "% of episodes a new distinct success [95 %]"),
                                ("best", "best objective (median)"),
-                               ("cpu", "CPU per proposal [s]"), ("left_out", "left out")])]
+                               ("cpu", "CPU per proposal, mean [s]"),
+                               ("left_out", "left out")])]
     return "\n".join(lines) + "\n"
 
 
