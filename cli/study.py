@@ -32,8 +32,12 @@ from adverse_ros.study.plan import SAMPLER_CELLS, SECTIONS, paper_plan, samplers
 from cli.common import UsageError, number, positive_int
 from cli.launcher import REPO, Graph
 
-NAME, HELP = "study", "reproduce the paper table by table (resumable, parallel workers)"
-STUDIES = ("paper", "samplers")
+NAME, HELP = "study", ("reproduce the paper table by table, or compare the search strategies "
+                       "(resumable, parallel workers)")
+# study -> (its plan, its sections, its default drivers)
+PLANS = {"paper": (paper_plan, SECTIONS, ("cil", "rl")),
+         "samplers": (samplers_plan, SAMPLER_CELLS, ("cil",))}
+STUDIES = tuple(PLANS)
 POLL_S = 2.0                    # [s] how often the parent checks workers and progress
 STOP_S = 30.0                   # [s] a worker gets to stop its graph before it is killed
 MAX_FAILURES = 3                # failed workers a run tolerates (each one's campaign resumes)
@@ -65,17 +69,12 @@ def _study(name: str) -> str:
     return name
 
 
-def _plan(study: str):
-    """(plan function, its sections, its default drivers)."""
-    return {"paper": (paper_plan, SECTIONS, ("cil", "rl")),
-            "samplers": (samplers_plan, SAMPLER_CELLS, ("cil",))}[study]
-
-
 def add_arguments(p) -> None:
     p.add_argument("study", type=_study, help="the study to run: paper or samplers")
     p.add_argument("--out", default=None, help="study folder (default runs/<study>)")
     p.add_argument("--scale", type=number("scale"), default=1.0,
-                   help="multiplies every budget (1: about 2,600 episodes)")
+                   help="multiplies every budget (paper at 1: about 2,600 episodes; "
+                        "samplers: 1,350 a cell)")
     p.add_argument("--workers", type=positive_int("workers"), default=1,
                    help="graphs running campaigns at once")
     p.add_argument("--drivers", type=_list_of("drivers", _driver), default=None,
@@ -96,7 +95,7 @@ def add_arguments(p) -> None:
 def run(args) -> int:
     from adverse_ros.study import Study
 
-    plan, sections, drivers = _plan(args.study)
+    plan, sections, drivers = PLANS[args.study]
     args.out = args.out or f"runs/{args.study}"
     args.sections, args.drivers = args.sections or sections, args.drivers or drivers
     specs = plan(args.scale, args.drivers, args.sections)
@@ -112,7 +111,7 @@ def run(args) -> int:
     from adverse_ros.study.results import write_results
     from adverse_ros.study.samplers import write_samplers_results
 
-    write = write_results if args.study == "paper" else write_samplers_results
+    write = {"paper": write_results, "samplers": write_samplers_results}[args.study]
     page = write(study, reports=not args.no_reports)
     print(f"all {len(specs)} campaigns complete ({time.monotonic() - t0:.0f} s this run)")
     for row in _findings(page):

@@ -20,8 +20,8 @@ from adverse_ros.search.optuna_samplers import TPE, CmaEs, Halton, OptunaGP
 from adverse_ros.search.random_search import RandomSearch
 
 STRATEGIES: dict[str, type[SearchStrategy]] = {
-    cls.name: cls for cls in (RandomSearch, GridSearch, BayesOpt, BayesOptWrapped, GradientSearch,
-                              TPE, CmaEs, OptunaGP, Halton)
+    cls.name: cls for cls in (RandomSearch, GridSearch, BayesOpt, BayesOptWrapped,
+                              GradientSearch, TPE, CmaEs, OptunaGP, Halton)
 }
 
 
@@ -41,5 +41,5 @@ def make_strategy(name: str, bounds: np.ndarray, seed: int = 0, categorical=(), 
     return cls(bounds, seed=seed, categorical=categorical, periodic=periodic, **options)
 
 
-__all__ = ["TPE", "BayesOpt", "BayesOptWrapped", "CmaEs", "GradientSearch", "GridSearch", "Halton", "OptunaGP",
-           "RandomSearch", "STRATEGIES", "SearchExhausted", "SearchStrategy", "make_strategy"]
+__all__ = ["TPE", "BayesOpt", "BayesOptWrapped", "CmaEs", "GradientSearch", "GridSearch",
+           "Halton", "OptunaGP", "RandomSearch", "STRATEGIES", "SearchExhausted", "SearchStrategy", "make_strategy"]

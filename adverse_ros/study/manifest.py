@@ -90,16 +90,15 @@ class Study:
         study.check(weights, extend=True)
         return study
 
-    def _extend(self, weights: dict) -> int:
-        """Add the plan's new specs to the manifest when the plan keeps every spec it holds,
-        unchanged (a plan that changed or dropped one is left for check to refuse), and the
-        weights of drivers it did not run yet; returns the number of specs added."""
-        doc = self.manifest()
+    def _extend(self, doc: dict, weights: dict) -> dict:
+        """The manifest ``doc`` with the plan's new specs added, when the plan keeps every spec
+        it holds unchanged (a plan that changed or dropped one is left for check to refuse),
+        and the weights of drivers it did not run yet; written when it grew."""
         held = {s["name"]: s for s in doc.get("specs", [])}
         planned = {s.name: json.loads(json.dumps(s.to_dict())) for s in self.specs}
         added = [n for n in planned if n not in held]
         if not added or any(planned.get(n) != d for n, d in held.items()):
-            return 0
+            return doc
         doc["specs"] = list(planned.values())
         doc["weights"] = {**weights, **doc.get("weights", {})}
         if "sections" in self.meta:
@@ -108,7 +107,7 @@ class Study:
             {"added": added, "commit": git_commit(),
              "at": datetime.now(timezone.utc).isoformat(timespec="seconds")})
         _write(self.out / MANIFEST, doc)
-        return len(added)
+        return doc
 
     def manifest(self) -> dict:
         try:
@@ -135,8 +134,8 @@ class Study:
                 raise ConfigError(f"weights/{driver}.pt changed since the study in {self.out} "
                                   f"began (commit {doc.get('commit', '?')[:12]}); finish it with "
                                   f"those weights or use a new --out")
-        if extend and self._extend(weights or {}):
-            doc = self.manifest()
+        if extend:
+            doc = self._extend(doc, weights or {})
         planned = [s.to_dict() for s in self.specs]
         if json.loads(json.dumps(planned)) != doc.get("specs"):
             raise ConfigError(f"study in {self.out} holds another plan (the code's plan changed "
