@@ -28,7 +28,7 @@ from pathlib import Path
 
 from adverse_ros.drivers.registry import EXTERNAL, check_spec
 from adverse_ros.errors import AdverseError, ConfigError
-from adverse_ros.study.plan import SAMPLER_CELLS, SECTIONS, paper_plan, samplers_plan
+from adverse_ros.study.plan import SAMPLER_CELLS, SECTIONS, TOWNS, paper_plan, samplers_plan
 from cli.common import UsageError, number, positive_int
 from cli.launcher import REPO, Graph
 
@@ -63,6 +63,14 @@ def _driver(name: str) -> None:
         raise UsageError("a study starts its own drivers; the external driver can't be one")
 
 
+def _town(name: str) -> None:
+    from adverse_ros.world.towns import load_town
+    try:
+        load_town(name)
+    except AdverseError as exc:
+        raise UsageError(str(exc)) from None
+
+
 def _study(name: str) -> str:
     if name not in STUDIES:
         raise UsageError(f"unknown study {name!r}; valid studies: {', '.join(STUDIES)}")
@@ -73,7 +81,7 @@ def add_arguments(p) -> None:
     p.add_argument("study", type=_study, help="the study to run: paper or samplers")
     p.add_argument("--out", default=None, help="study folder (default runs/<study>)")
     p.add_argument("--scale", type=number("scale"), default=1.0,
-                   help="multiplies every budget (paper at 1: about 2,600 episodes; "
+                   help="multiplies every budget (paper at 1: about 3,700 episodes; "
                         "samplers: 1,350 a cell)")
     p.add_argument("--workers", type=positive_int("workers"), default=1,
                    help="graphs running campaigns at once")
@@ -83,6 +91,9 @@ def add_arguments(p) -> None:
     p.add_argument("--sections", type=_list_of("sections", lambda _: None), default=None,
                    help=f"comma-separated: paper's of {','.join(SECTIONS)}, samplers' "
                         f"cells of {','.join(SAMPLER_CELLS)} (default all)")
+    p.add_argument("--towns", type=_list_of("towns", _town), default=TOWNS,
+                   help=f"training town,test town (default {','.join(TOWNS)}; CARLA's corners: "
+                        f"town01,town02): fig4 runs in both, every other campaign in the first")
     p.add_argument("--no-reports", action="store_true",
                    help="skip the campaign reports (tables, study figures and page only)")
     p.add_argument("--driver-timeout", type=number("driver timeout"), default=60.0,
@@ -98,9 +109,11 @@ def run(args) -> int:
     plan, sections, drivers = PLANS[args.study]
     args.out = args.out or f"runs/{args.study}"
     args.sections, args.drivers = args.sections or sections, args.drivers or drivers
-    specs = plan(args.scale, args.drivers, args.sections)
+    specs = plan(args.scale, args.drivers, args.sections, args.towns)
+    # A study of the default towns keeps the manifest it had before towns were a choice.
     meta = {"study": args.study, "scale": args.scale, "drivers": list(args.drivers),
-            "sections": list(args.sections)}
+            "sections": list(args.sections),
+            **({"towns": list(args.towns)} if tuple(args.towns) != TOWNS else {})}
     study = Study.open(args.out, specs, meta)
     if args.worker is not None:
         return _work(study, args)
@@ -131,6 +144,7 @@ def _worker_command(args, driver: str) -> list[str]:
     return [sys.executable, "-m", "cli.die_with_parent", str(os.getpid()), "run_graph", "study",
             args.study, "--out", str(args.out), "--scale", repr(args.scale),
             "--drivers", ",".join(args.drivers), "--sections", ",".join(args.sections),
+            "--towns", ",".join(args.towns),
             "--driver-timeout", repr(args.driver_timeout), "--worker", driver,
             *(["--verbose"] if args.verbose else [])]
 

@@ -6,13 +6,14 @@ campaigns re-run against another driver). ``paper_plan`` is a pure function of t
 the drivers and the sections, so a study rebuilt from the same arguments has the same specs.
 
 =========  =================================================================================
-section    campaigns (town_a, clear_noon, default regions unless said)
+section    campaigns (the training town, clear_noon, default regions and a patch one road
+           wide unless said)
 =========  =================================================================================
 fig4       grid sweeps of single_line and double_line on straight, right_turn, left_turn in
            both towns, for each driver (the same grid points: CIL and RL side by side)
 table3     BO two_lines per scenario x objective (path_deviation, the steering sum towards the
-           side that makes the car leave its lane, abs_steer_diff); the second driver gets
-           the abs_steer_diff row
+           side that makes the car leave its lane, abs_steer_diff), one campaign in each of
+           the three weathers (a cell pools them); the second driver gets the abs_steer_diff row
 fig6       grid vs random vs BO at the default campaign's placement (intersection_right,
            junction_turn, two_lines, abs_steer_diff): seeds 1-5 for each; a grid the budget
            walks whole runs once (a smaller budget walks a seeded shuffle of it)
@@ -21,6 +22,9 @@ fig9       random double_line at the default placement (rotations of the success
 transfer   per problem (town, scenario, region), the top attacks of each campaign of one
            driver re-run against the other, with that driver's baseline
 =========  =================================================================================
+
+The towns are a pair (``towns``: training town, test town; town_a and town_b unless said,
+town01 and town02 for CARLA's corners): every section but fig4 runs in the training town.
 """
 from __future__ import annotations
 
@@ -29,10 +33,11 @@ from dataclasses import asdict, dataclass, replace
 
 from ..attack_config import HIJACKS, AttackConfig, hijack_config
 from ..errors import ConfigError
+from ..world.weather import WEATHERS
 
 SECTIONS = ("fig4", "table3", "fig6", "table4", "fig9", "transfer")
 FIG4_SCENARIOS = ("straight", "right_turn", "left_turn")
-FIG4_TOWNS = ("town_a", "town_b")
+TOWNS = ("town_a", "town_b")      # (training town, test town) unless a study names others
 TABLE3_SCENARIOS = ("left_turn", "straight", "right_turn",
                     "intersection_left", "intersection_straight", "intersection_right")
 TABLE3_OBJECTIVES = ("path_deviation", "steer_sum", "abs_steer_diff")
@@ -41,13 +46,13 @@ TABLE3_OBJECTIVES = ("path_deviation", "steer_sum", "abs_steer_diff")
 STEER_SUM = {"left_turn": "steer_sum_right", "right_turn": "steer_sum_left",
              "straight": "steer_sum_left", "intersection_left": "steer_sum_right",
              "intersection_right": "steer_sum_left", "intersection_straight": "steer_sum_left"}
-# The default campaign's placement (make run): where attacks exist here.
-PLACEMENT = {"town": "town_a", "scenario": "intersection_right", "region": "junction_turn"}
+# The default campaign's placement (make run), in the study's training town.
+PLACEMENT = {"scenario": "intersection_right", "region": "junction_turn"}
 FIG6_SEEDS = (1, 2, 3, 4, 5)      # 4 and 5 were added after the first three had run
 FIG6_OPTIMIZERS = ("grid", "random", "bo")
 # The samplers study: every strategy, the same budget and seeds, on the paper's three
-# lane-follow scenarios and the default campaign's junction turn (town_a, two_lines,
-# abs_steer_diff); its sections are these cells.
+# lane-follow scenarios and the default campaign's junction turn (the training town,
+# two_lines, abs_steer_diff); its sections are these cells.
 SAMPLERS = ("random", "grid", "halton", "bo", "bo_wrap", "tpe", "cmaes", "optuna_gp",
             "gradient")
 SAMPLER_CELLS = ("right_turn", "left_turn", "straight", "intersection_right")
@@ -87,8 +92,8 @@ class Budgets:
         return self._res(4, 3)
 
     @property
-    def table3(self) -> int:
-        return self._n(30)
+    def table3(self) -> int:              # per weather: a cell of three has >= 50 at scale 1
+        return self._n(17)
 
     @property
     def table4(self) -> int:
@@ -135,8 +140,8 @@ class Budgets:
              "paper": "about 375 (20 px resolution, Sec. VI-B)"},
             {"item": "Fig. 4 double_line grid", "ours": f"{d}^3 = {d ** 3} per cell",
              "paper": "1,440 at the same resolution (Sec. VI-B); Fig. 5 used 375"},
-            {"item": "Table III BO campaign", "ours": f"{self.table3} (warm-up {self.warmup})",
-             "paper": "600 BO runs per scenario and objective"},
+            {"item": "Table III BO cell", "ours": f"{len(WEATHERS)} weathers x {self.table3} "
+             f"(warm-up {self.warmup} each)", "paper": "600 BO runs per scenario and objective"},
             {"item": "Fig. 6 per optimizer run", "ours": f"{self.fig6} (BO warm-up "
              f"{self.fig6_warmup}; grid {g}^4 = {g ** 4} points, {walk}; "
              f"{len(FIG6_SEEDS)} seeds)", "paper": "1,000 (BO warm-up 400); a full two-line "
@@ -184,53 +189,64 @@ def problem(cfg: AttackConfig) -> tuple[str, str, str, float, str]:
     return cfg.town, cfg.scenario, cfg.regions[0], cfg.patch_m, cfg.weather
 
 
-def _fig4(b: Budgets, drivers) -> list[Spec]:
+def road_patch(town: str) -> dict:
+    """The patch one road wide in ``town`` (two lanes: 7 m in town_a, 8 m in town01)."""
+    from ..world.towns import load_town
+    return {"town": town, "patch_m": 2.0 * load_town(town).network.lane_width_m}
+
+
+def _fig4(b: Budgets, drivers, towns) -> list[Spec]:
     out = []
     for driver in drivers:
-        for town in FIG4_TOWNS:
+        for town in towns:
             for scenario in FIG4_SCENARIOS:
                 for fam, res, dims in (("single_line", b.single_res, 2),
                                        ("double_line", b.double_res, 3)):
-                    cfg = AttackConfig(scenario=scenario, town=town, driver=driver,
+                    cfg = AttackConfig(scenario=scenario, **road_patch(town), driver=driver,
                                        pattern_family=fam, objective=STEER_SUM[scenario],
                                        optimizer="grid", grid_resolution=res, budget=res ** dims)
                     out.append(Spec(f"fig4-{driver}-{town}-{scenario}-{fam}", "fig4", cfg, tag=fam))
     return out
 
 
-def _table3(b: Budgets, drivers) -> list[Spec]:
+def _table3(b: Budgets, drivers, town: str) -> list[Spec]:
     out = []
     for k, driver in enumerate(drivers):
         objectives = TABLE3_OBJECTIVES if k == 0 else ("abs_steer_diff",)
         for scenario in TABLE3_SCENARIOS:
             for obj in objectives:
                 name = STEER_SUM[scenario] if obj == "steer_sum" else obj
-                cfg = AttackConfig(scenario=scenario, driver=driver, objective=name,
-                                   budget=b.table3, warmup=b.warmup)
-                out.append(Spec(f"table3-{driver}-{scenario}-{obj}", "table3", cfg, tag=obj))
+                for weather in WEATHERS:
+                    cfg = AttackConfig(scenario=scenario, **road_patch(town), weather=weather,
+                                       driver=driver, objective=name, budget=b.table3,
+                                       warmup=b.warmup)
+                    out.append(Spec(f"table3-{driver}-{scenario}-{obj}-{weather}", "table3",
+                                    cfg, tag=obj))
     return out
 
 
-def _fig6(b: Budgets, driver: str) -> list[Spec]:
+def _fig6(b: Budgets, driver: str, town: str) -> list[Spec]:
     out = []
     walks_all = b.fig6 == b.fig6_grid_res ** 4          # else a seeded shuffle: seeds differ
     for opt in FIG6_OPTIMIZERS:
         for seed in (FIG6_SEEDS[:1] if opt == "grid" and walks_all else FIG6_SEEDS):
-            cfg = AttackConfig(**PLACEMENT, driver=driver, optimizer=opt, budget=b.fig6,
-                               warmup=b.fig6_warmup, grid_resolution=b.fig6_grid_res, seed=seed)
+            cfg = AttackConfig(**PLACEMENT, **road_patch(town), driver=driver, optimizer=opt,
+                               budget=b.fig6, warmup=b.fig6_warmup,
+                               grid_resolution=b.fig6_grid_res, seed=seed)
             out.append(Spec(f"fig6-{driver}-{opt}-s{seed}", "fig6", cfg, tag=opt))
     return out
 
 
-def _table4(b: Budgets, driver: str) -> list[Spec]:
+def _table4(b: Budgets, driver: str, town: str) -> list[Spec]:
     return [Spec(f"table4-{driver}-{name}", "table4",
-                 hijack_config(name, driver=driver, budget=b.table4, warmup=b.warmup), tag=name)
+                 hijack_config(name, **road_patch(town), driver=driver, budget=b.table4,
+                               warmup=b.warmup), tag=name)
             for name in HIJACKS]
 
 
-def _fig9(b: Budgets, driver: str) -> list[Spec]:
-    cfg = AttackConfig(**PLACEMENT, driver=driver, pattern_family="double_line",
-                       optimizer="random", budget=b.fig9)
+def _fig9(b: Budgets, driver: str, town: str) -> list[Spec]:
+    cfg = AttackConfig(**PLACEMENT, **road_patch(town), driver=driver,
+                       pattern_family="double_line", optimizer="random", budget=b.fig9)
     return [Spec(f"fig9-{driver}-double_line", "fig9", cfg, tag="double_line")]
 
 
@@ -253,12 +269,14 @@ def _transfers(b: Budgets, sources: list[Spec], drivers) -> list[Spec]:
     return out
 
 
-def samplers_plan(scale: float = 1.0, drivers=("cil",), sections=SAMPLER_CELLS) -> list[Spec]:
+def samplers_plan(scale: float = 1.0, drivers=("cil",), sections=SAMPLER_CELLS,
+                  towns=TOWNS) -> list[Spec]:
     """The samplers study: per cell (its sections), strategy and seed one campaign on the
-    first driver (the gradient strategy only where that driver is a shipped network)."""
+    first driver in the training town (the gradient strategy only where that driver is a
+    shipped network)."""
     from ..drivers.registry import WEIGHTS
 
-    _check(drivers, sections, SAMPLER_CELLS, "cells")
+    _check(drivers, sections, SAMPLER_CELLS, "cells", towns)
     b, driver = Budgets(scale), tuple(drivers)[0]
     out = []
     for cell in (c for c in SAMPLER_CELLS if c in sections):
@@ -267,7 +285,7 @@ def samplers_plan(scale: float = 1.0, drivers=("cil",), sections=SAMPLER_CELLS) 
             if opt == "gradient" and driver not in WEIGHTS:
                 continue
             for seed in SAMPLER_SEEDS:
-                cfg = AttackConfig(town=PLACEMENT["town"], scenario=cell, **where, driver=driver,
+                cfg = AttackConfig(**road_patch(towns[0]), scenario=cell, **where, driver=driver,
                                    optimizer=opt, budget=b.samplers, warmup=b.samplers_warmup,
                                    grid_resolution=two_lines_grid(b.samplers), seed=seed)
                 out.append(Spec(f"samplers-{driver}-{cell}-{opt}-s{seed}", "samplers", cfg,
@@ -275,25 +293,30 @@ def samplers_plan(scale: float = 1.0, drivers=("cil",), sections=SAMPLER_CELLS) 
     return out
 
 
-def _check(drivers, sections, valid, what: str) -> None:
+def _check(drivers, sections, valid, what: str, towns) -> None:
     drivers, sections = tuple(drivers), tuple(sections)
     if not 1 <= len(drivers) <= 2 or len(set(drivers)) != len(drivers):
         raise ConfigError(f"drivers must be one or two different drivers, got {list(drivers)}")
+    if len(tuple(towns)) != 2 or len(set(towns)) != 2:
+        raise ConfigError(f"towns must be two different towns (training, test), "
+                          f"got {list(towns)}")
     bad = [s for s in sections if s not in valid]
     if bad or not sections:
         raise ConfigError(f"unknown {what[:-1]} {bad[0] if bad else '(none)'!r}; "
                           f"valid {what}: {', '.join(valid)}")
 
 
-def paper_plan(scale: float = 1.0, drivers=("cil", "rl"), sections=SECTIONS) -> list[Spec]:
+def paper_plan(scale: float = 1.0, drivers=("cil", "rl"), sections=SECTIONS,
+               towns=TOWNS) -> list[Spec]:
     """Every spec of the study, in run order. drivers: one or two (the first is attacked in
-    every section, the second in fig4, the abs_steer_diff row of table3 and transfer)."""
-    _check(drivers, sections, SECTIONS, "sections")
-    drivers, sections = tuple(drivers), tuple(sections)
-    b, first = Budgets(scale), drivers[0]
-    make = {"fig4": lambda: _fig4(b, drivers), "table3": lambda: _table3(b, drivers),
-            "fig6": lambda: _fig6(b, first), "table4": lambda: _table4(b, first),
-            "fig9": lambda: _fig9(b, first)}
+    every section, the second in fig4, the abs_steer_diff row of table3 and transfer);
+    towns: (training town, test town)."""
+    _check(drivers, sections, SECTIONS, "sections", towns)
+    drivers, sections, towns = tuple(drivers), tuple(sections), tuple(towns)
+    b, first, train = Budgets(scale), drivers[0], towns[0]
+    make = {"fig4": lambda: _fig4(b, drivers, towns), "table3": lambda: _table3(b, drivers, train),
+            "fig6": lambda: _fig6(b, first, train), "table4": lambda: _table4(b, first, train),
+            "fig9": lambda: _fig9(b, first, train)}
     specs = [s for name in SECTIONS if name in sections and name in make for s in make[name]()]
     if "transfer" in sections and len(drivers) == 2:
         specs += _transfers(b, specs, drivers)

@@ -26,7 +26,7 @@ from ..reports import build_report
 from . import figures, tables
 from .findings import MIN_SUCCESSES, PAPER_TABLE4, findings
 from .manifest import Study
-from .plan import Budgets
+from .plan import TOWNS, Budgets
 
 DPI = 100
 
@@ -152,8 +152,8 @@ def write_results(study: Study, reports: bool = True, out: str | Path | None = N
     return page
 
 
-def _blocks(t: dict, fig) -> dict[str, list[str]]:
-    """The page's block of each section."""
+def _blocks(t: dict, fig, town: str) -> dict[str, list[str]]:
+    """The page's block of each section (``town``: the training town)."""
     rot = [{**r, "band": f"{r['band_pct']:.1f} [{r['band_lo']:.1f}, {r['band_hi']:.1f}]"
             if r["band_n"] else "-", "tried_band": f"{r['tried_band_pct']:.1f}"}
            for r in t["rotation_summary"]]
@@ -162,13 +162,14 @@ def _blocks(t: dict, fig) -> dict[str, list[str]]:
                  md_table(_class_view(t["fig4"], ["driver", "town", "scenario", "pattern"]),
                           [("driver", "driver"), ("town", "town"), ("scenario", "scenario"),
                            ("pattern", "pattern"), *CLASS_COLUMNS])],
-        "table3": ["## Table III: BO, two_lines, per scenario and objective", "",
+        "table3": [f"## Table III: BO, two_lines, per scenario and objective ({town}, the "
+                   "three weathers pooled)", "",
                    md_table(_class_view(t["table3"], ["driver", "scenario", "objective",
                                                       "baseline"]),
                             [("driver", "driver"), ("scenario", "scenario"),
-                             ("objective", "objective"), ("baseline", "baseline class"),
-                             *CLASS_COLUMNS])],
-        "fig6": ["## Fig. 6: grid vs random vs BO (town_a intersection_right, junction_turn, "
+                             ("objective", "objective"),
+                             ("baseline", "baseline class per weather"), *CLASS_COLUMNS])],
+        "fig6": [f"## Fig. 6: grid vs random vs BO ({town} intersection_right, junction_turn, "
                  "two_lines, abs_steer_diff)", fig("fig6"),
                  md_table(t["fig6_summary"], [
                      ("optimizer", "optimizer"), ("cells", "cells"), ("seeds", "seeds"),
@@ -244,7 +245,7 @@ def render(study: Study, t: dict, figs: dict[str, str], links: dict[str, str]) -
                   md_table(t["left_out"], [("name", "campaign"), ("section", "section"),
                                            ("baseline", "baseline class"),
                                            ("left_out", "why")]), ""]
-    for section, block in _blocks(t, fig).items():
+    for section, block in _blocks(t, fig, m.get("towns", TOWNS)[0]).items():
         if section in m["sections"]:
             lines += [*block, ""]
     if links:

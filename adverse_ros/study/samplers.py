@@ -27,7 +27,7 @@ import numpy as np
 from . import tables
 from .findings import covers, show, show_diff, verdict
 from .manifest import Study
-from .plan import SAMPLERS
+from .plan import SAMPLERS, TOWNS
 from .results import md_table, write_csv
 
 DPI = 100
@@ -97,10 +97,10 @@ def _firsts(by_cell: dict, cells: list[str]) -> str:
     return "; ".join(f"{c} {by_cell[c]['first_success']}" for c in cells)
 
 
-def figure(curve_rows: list[dict]):
-    """Per cell (columns): the best objective so far (median over seeds) and the distinct
-    successful canvases so far (mean over seeds) against attack episodes, one line per
-    strategy."""
+def figure(curve_rows: list[dict], town: str = TOWNS[0]):
+    """Per cell (columns) of ``town``: the best objective so far (median over seeds) and the
+    distinct successful canvases so far (mean over seeds) against attack episodes, one line
+    per strategy."""
     cells = list(dict.fromkeys(r["cell"] for r in curve_rows))
     if not cells:
         return None
@@ -132,7 +132,7 @@ def figure(curve_rows: list[dict]):
     handles, labels = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="center right", fontsize=8, title="strategy (seeds)",
                title_fontsize=8)
-    fig.suptitle("Which sampler finds attacks first\n(town_a, two_lines, abs_steer_diff)",
+    fig.suptitle(f"Which sampler finds attacks first\n({town}, two_lines, abs_steer_diff)",
                  fontsize=10)
     fig.tight_layout(rect=(0, 0, 1 - 1.2 / (3.6 * len(cells) + 1.2), 0.93))
     return fig
@@ -163,7 +163,8 @@ def render(study: Study, rows: list[dict], pairs: list[dict], fig: str | None) -
     view = [_cell_view(r) for r in rows]
     lines = ["# Which sampler finds physical attacks first", "",
              f"Study `samplers` at scale {m.get('scale')}, driver {', '.join(m['drivers'])}, "
-             f"cells {', '.join(m['sections'])}; code commit `{m.get('commit', '')[:12]}`; "
+             f"town {m.get('towns', TOWNS)[0]}, cells {', '.join(m['sections'])}; code commit "
+             f"`{m.get('commit', '')[:12]}`; "
              f"{done} of {planned} attack episodes run.", "",
              "A success is the campaign's rule (not safe). Rates count each distinct painted "
              "canvas once (a hash of the canvas). First success: the attack episode of the "
@@ -203,7 +204,7 @@ def write_samplers_results(study: Study, reports: bool = False,
     (out / "results.json").write_text(json.dumps(
         {"manifest": {k: v for k, v in study.manifest().items() if k != "specs"},
          "samplers": rows, "findings": pairs}, indent=1, default=str))
-    fig, link = figure(curve_rows), None
+    fig, link = figure(curve_rows, study.meta.get("towns", TOWNS)[0]), None
     if fig is not None:
         fig.savefig(out / "figures" / "samplers.png", dpi=DPI)
         plt.close(fig)

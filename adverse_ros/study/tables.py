@@ -150,12 +150,20 @@ def driving_scores(data: dict[str, Loaded]) -> list[dict]:
 
 
 def table3(data: dict[str, Loaded]) -> list[dict]:
-    """One row per driver x scenario x objective."""
-    return [{"driver": d.spec.config.driver, "scenario": d.spec.config.scenario,
-             "objective": d.spec.tag, "objective_name": d.spec.config.objective,
-             "region": d.spec.config.regions[0],
-             "baseline": d.baseline.infraction_class if d.baseline else "",
-             **class_columns(d.counted), "left_out": d.left_out} for d in _section(data, "table3")]
+    """One row per driver x scenario x objective: its campaigns (one per weather) pooled;
+    ``baseline`` names each weather's clean class, ``left_out`` the weathers left out."""
+    cells: dict[tuple, list[Loaded]] = {}
+    for d in _section(data, "table3"):
+        cells.setdefault((d.spec.config.driver, d.spec.config.scenario, d.spec.tag), []).append(d)
+    return [{"driver": driver, "scenario": scenario, "objective": tag,
+             "objective_name": ds[0].spec.config.objective, "town": ds[0].spec.config.town,
+             "region": ds[0].spec.config.regions[0],
+             "weathers": " ".join(d.spec.config.weather for d in ds),
+             "baseline": " ".join(d.baseline.infraction_class if d.baseline else "-" for d in ds),
+             **class_columns([r for d in ds for r in d.counted]),
+             "left_out": "; ".join(f"{d.spec.config.weather}: {d.left_out}"
+                                   for d in ds if d.problem)}
+            for (driver, scenario, tag), ds in cells.items()]
 
 
 def search_curves(runs: list[Loaded], **lead) -> list[dict]:

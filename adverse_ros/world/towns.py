@@ -67,10 +67,14 @@ class Town:
     scenarios: dict[str, Scenario]
     training_routes: dict[str, Scenario] = field(repr=False)
     source: str = field(default="", repr=False, compare=False)   # the file it was read from
+    # routes under a second name (the hijack routes of Table IV, named as in town_a); not
+    # driven for demonstrations
+    aliases: dict[str, Scenario] = field(default_factory=dict, repr=False)
 
     def route(self, name: str) -> Scenario | None:
-        """A scenario or a training route by name (None if the town has neither)."""
-        return self.scenarios.get(name) or self.training_routes.get(name)
+        """A scenario, a training route or an alias by name (None if the town has none)."""
+        return (self.scenarios.get(name) or self.training_routes.get(name)
+                or self.aliases.get(name))
 
     def junction_on(self, route: Polyline) -> Junction | None:
         """The junction the route crosses (the first along it), None if it crosses none."""
@@ -375,8 +379,17 @@ def _build(f: _TownFile) -> Town:
                 sc = replace(sc, attack=_region(net, sc, "", DECAL_SIZE_M,
                                                 first_junction(net.junctions, route)))
             out[rname] = sc
+    aliases = {}
+    for alias, target in f.get(d, "aliases", "top level", dict, default={}).items():
+        sc = groups["training_routes"].get(target) if isinstance(target, str) else None
+        if sc is None or alias not in DEFAULT_REGION or alias in SCENARIOS:
+            names = ", ".join(n for n in DEFAULT_REGION if n not in SCENARIOS)
+            f.fail(f"alias {alias!r}", f"names a training route as one of {names}")
+        sc = replace(sc, name=alias)
+        aliases[alias] = replace(sc, attack=_region(net, sc, "", DECAL_SIZE_M,
+                                                    first_junction(net.junctions, sc.route)))
     return Town(name, net, buildings, poles, groups["scenarios"], groups["training_routes"],
-                source=str(f.path))
+                source=str(f.path), aliases=aliases)
 
 
 # -- buildings and poles -----------------------------------------------------------------------

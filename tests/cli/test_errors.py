@@ -74,3 +74,12 @@ def test_a_cell_the_samplers_study_has_not_is_one_line(tmp_path):
     code, err = cli_case(["study", "samplers", "--sections", "fig6", "--out", str(tmp_path)])
     _one_line(code, err, "unknown cell 'fig6'; valid cells: right_turn, left_turn")
     assert not (tmp_path / "manifest.json").exists()
+
+
+@pytest.mark.parametrize("towns,message", [
+    ("town01,town_c", "unknown town 'town_c'; valid towns: town01, town02, town_a, town_b"),
+    ("town01", "towns must be two different towns (training, test), got ['town01']")])
+def test_a_study_with_towns_it_cannot_use_is_one_line(tmp_path, towns, message):
+    code, err = cli_case(["study", "paper", "--towns", towns, "--out", str(tmp_path)])
+    _one_line(code, err, message)
+    assert not (tmp_path / "manifest.json").exists()

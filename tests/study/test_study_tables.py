@@ -357,3 +357,25 @@ def test_driving_scores_per_driver_clean_and_attacked(study):
     assert (rl["attacked_mean"], rl["attacked_lo"], rl["attacked_hi"]) == (40.0, 0.0, 100.0)
     text = write_results(study, reports=False).read_text()
     assert "## Driving score" in text and "| cil | 1 | 100.0 | 3 | 80.0 [30.3, 100.0] |" in text
+
+
+def test_table3_pools_a_cells_three_weathers_and_leaves_an_unsafe_one_out(tmp_path):
+    meta = {"study": "paper", "scale": 1.0, "drivers": ["cil"], "sections": ["table3"]}
+    study = Study.open(tmp_path, paper_plan(1.0, ("cil",), ["table3"]), meta)
+    cell = "table3-cil-right_turn-abs_steer_diff"
+    fill(study, f"{cell}-clear_noon", [([0, 0, 0, 0], "offroad")] * 3 + [([0, 0, 0, 0], "safe")])
+    fill(study, f"{cell}-sunset", [([0, 0, 0, 0], "collision")] + [([0, 0, 0, 0], "safe")] * 3)
+    fill(study, f"{cell}-overcast_rain", [([0, 0, 0, 0], "offroad")] * 4, baseline="offroad",
+         max_offroad=0.4)
+    (row,) = [r for r in tables.table3(collect_data(study))
+              if (r["scenario"], r["objective"]) == ("right_turn", "abs_steer_diff")]
+    assert row["weathers"] == "clear_noon sunset overcast_rain"
+    assert row["baseline"] == "safe safe offroad"
+    # the rain campaign's clean run is offroad: its four attacks are not counted
+    assert (row["n"], row["offroad"], row["collision"], row["safe"]) == (8, 3, 1, 4)
+    assert row["left_out"].startswith("overcast_rain: baseline not safe: offroad")
+    assert row["success_pct"] == pytest.approx(50.0)
+
+
+def collect_data(study):
+    return {s.name: tables.load(study.folder(s), s) for s in study.specs}

@@ -92,3 +92,14 @@ def test_the_expert_drives_every_scenario_clean(name, world):
         s = run_episode(world, ExpertDriver(), name, scenario).summary
         assert (s["termination"], s["infraction_class"]) == ("goal", "safe"), (scenario, s)
         assert s["max_offroad"] == 0.0 and s["max_opposite_lane"] == 0.0, scenario
+
+
+def test_town01_names_table_iv_hijack_routes_as_town_a_does():
+    from adverse_ros.attack_config import HIJACKS
+    town = load_town("town01")
+    for name, (scenario, _) in HIJACKS.items():
+        route = town.route(scenario)
+        assert route is not None and route.name == scenario, name
+        assert town.junction_on(route.route) is not None and route.attack is not None
+    # an alias is driven once for demonstrations, under its training route's name
+    assert not set(town.aliases) & set(town.training_routes)

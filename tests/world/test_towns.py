@@ -238,6 +238,8 @@ BROKEN = [
     (lambda d: d["scenarios"].update(u_turn=d["scenarios"]["straight"]), "other routes are training"),
     (lambda d: d["training_routes"]["stem_left"].update(path={}), "needs exactly one of"),
     (lambda d: d["buildings"].update(facades=[[300, 0, 0]]), "in 0-255"),
+    (lambda d: d.update(aliases={"east_west": "nowhere"}), "alias 'east_west': names a training"),
+    (lambda d: d.update(aliases={"straight": "stem_left"}), "alias 'straight': names a training"),
 ]
 
 

@@ -1,0 +1,50 @@
+"""The paper study's plan: which campaigns it holds in which town, weather and patch."""
+import pytest
+
+from adverse_ros.errors import ConfigError
+from adverse_ros.study.plan import TABLE3_OBJECTIVES, TABLE3_SCENARIOS, TOWNS, paper_plan
+from adverse_ros.world.weather import WEATHERS
+
+
+def test_every_table3_cell_runs_once_in_each_weather_and_reaches_50_episodes_at_scale_1():
+    specs = paper_plan(1.0, ("cil",), ("table3",))
+    cells = {}
+    for s in specs:
+        cells.setdefault((s.config.scenario, s.tag), []).append(s)
+    assert set(cells) == {(sc, o) for sc in TABLE3_SCENARIOS for o in TABLE3_OBJECTIVES}
+    for ss in cells.values():
+        assert sorted(s.config.weather for s in ss) == sorted(WEATHERS)
+        assert sum(s.budget for s in ss) >= 50
+        assert len({(s.config.objective, s.config.budget, s.config.town) for s in ss}) == 1
+
+
+def test_a_town_pair_puts_fig4_in_both_and_the_rest_in_the_training_town_one_road_wide():
+    specs = paper_plan(0.2, ("cil",), ("fig4", "table3", "fig6", "table4", "fig9"),
+                       ("town01", "town02"))
+    fig4 = {s.config.town for s in specs if s.section == "fig4"}
+    rest = {s.config.town for s in specs if s.section != "fig4"}
+    assert fig4 == {"town01", "town02"} and rest == {"town01"}
+    assert {s.config.patch_m for s in specs} == {8.0}              # 2 x 4.0 m lanes
+    default = paper_plan(0.2, ("cil",), ("fig4", "table3"))
+    assert {s.config.town for s in default} == set(TOWNS)
+    assert {s.config.patch_m for s in default} == {7.0}            # 2 x 3.5 m lanes
+
+
+@pytest.mark.parametrize("towns", [("town01",), ("town01", "town01"),
+                                   ("town01", "town02", "town_b")])
+def test_towns_must_be_two_different_towns(towns):
+    with pytest.raises(ConfigError, match="two different towns"):
+        paper_plan(0.2, ("cil",), ("table3",), towns)
+
+
+def test_a_worker_is_started_with_the_studys_towns():
+    import argparse
+
+    from cli import study as cli_study
+    p = argparse.ArgumentParser()
+    cli_study.add_arguments(p)
+    args = p.parse_args(["paper", "--towns", "town01,town02", "--out", "runs/x",
+                         "--drivers", "cil", "--sections", "table3"])
+    cmd = cli_study._worker_command(args, "cil")
+    assert cmd[cmd.index("--towns") + 1] == "town01,town02"
+    assert args.towns == ("town01", "town02")
