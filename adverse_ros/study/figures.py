@@ -1,11 +1,14 @@
 """Study-level figures: Fig. 4 (classes per scenario, no attack / single / double, per driver
-and town), Fig. 6 (unique successes over iterations across seeds), Table IV (hijack
+and town), Fig. 6 (unique successes over iterations across seeds), Fig. 7 (paths and
+cumulative steering of a baseline, a failed and a successful attack), Table IV (hijack
 success against the paper's) and Fig. 9 (rotations of successful double lines).
 
 Each function takes rows of tables.py and returns a matplotlib Figure, or None when there
 is nothing to draw; the caller saves and closes it.
 """
 from __future__ import annotations
+
+from pathlib import Path
 
 import matplotlib
 
@@ -16,6 +19,9 @@ from matplotlib.patches import Patch  # noqa: E402
 
 from ..reports.search_figures import CLASS_COLORS  # noqa: E402
 from ..reports.stats import CLASS_LABELS  # noqa: E402
+from ..reports.views import draw_trajectories  # noqa: E402
+from ..traces import trace_from_bag  # noqa: E402
+from ..world.towns import load_town  # noqa: E402
 from .plan import FIG4_SCENARIOS  # noqa: E402
 from .tables import PAPER_CLASSES, ROTATION_BAND  # noqa: E402
 
@@ -165,4 +171,45 @@ def fig9_figure(rows: list[dict]):
     fig.suptitle("Fig. 9: rotation of double_line attacks (successful: collision, offroad, "
                  "opposite lane)", fontsize=9)
     fig.tight_layout()
+    return fig
+
+
+def fig7_figure(rows: list[dict], root):
+    """Per scenario (columns, tables.fig7_picks; bags relative to ``root``): the paths of the
+    baseline, the strongest failed and the strongest successful attack on the map (above)
+    and their cumulative steering over frames (below; the paper's sum of steering angles,
+    + = right)."""
+    scenarios = list(dict.fromkeys(r["scenario"] for r in rows if r["bag"]))
+    if not scenarios:
+        return None
+    fig, axes = plt.subplots(2, len(scenarios), figsize=(4.2 * len(scenarios), 7.6),
+                             squeeze=False, gridspec_kw={"height_ratios": (1.6, 1.0)})
+    style = {"baseline": {"color": "k", "ls": "--"}, "unsuccessful": {"color": "tab:blue"},
+             "successful": {"color": "tab:red"}}
+    for j, scenario in enumerate(scenarios):
+        picks = [r for r in rows if r["scenario"] == scenario and r["bag"]]
+        runs, styles = {}, {}
+        for r in picks:
+            trace = trace_from_bag(Path(root) / r["bag"])
+            label = (r["role"] if r["role"] == "baseline" else
+                     f"{r['role']} #{r['index']} ({r['class']})")
+            runs[label], styles[label] = trace.xy, style[r["role"]]
+            axes[1, j].plot(np.cumsum(trace.steer), lw=1.6, label=label, **style[r["role"]])
+        town = picks[0]["town"]
+        patch = load_town(town).region(scenario, picks[0]["region"], picks[0]["patch_m"])
+        draw_trajectories(axes[0, j], town, runs, patch.corners(), styles)
+        axes[0, j].legend(fontsize=7, loc="best")
+        axes[0, j].set_title(f"{town} {scenario} ({picks[0]['weather']})", fontsize=9)
+        missing = [k for k in ("unsuccessful", "successful") if k not in
+                   {r["role"] for r in picks}]
+        if missing:
+            axes[0, j].text(0.02, 0.02, "no " + " or ".join(missing) + " attack",
+                            transform=axes[0, j].transAxes, fontsize=8)
+        axes[1, j].axhline(0, color="0.6", lw=0.8)
+        axes[1, j].set_xlabel("frame (10 Hz)")
+        axes[1, j].grid(alpha=0.3)
+    axes[1, 0].set_ylabel("cumulative steering (+ = right)")
+    fig.suptitle("Fig. 7: baseline, failed and successful attack (Table III steering-sum "
+                 "campaigns)", fontsize=10)
+    fig.tight_layout(rect=(0, 0, 1, 0.96))
     return fig

@@ -42,7 +42,8 @@ def collect(study: Study) -> dict:
            "rotation_summary": tables.rotation_summary(rot),
            "transfer": tables.transfer(data, folders), "grid_pairs": tables.grid_pairs(data),
            "left_out": tables.left_out_cells(data), "budgets": Budgets(study.meta["scale"]).rows(),
-           "driving_score": tables.driving_scores(data)}
+           "driving_score": tables.driving_scores(data),
+           "fig7": tables.fig7_picks(data, folders, study.out)}
     out["findings"] = findings(out, tuple(study.meta["drivers"]))
     return out
 
@@ -96,11 +97,13 @@ CLASS_COLUMNS = [("n", "n"), ("safe", "% safe"), ("collision", "% collision"),
                  ("left_out", "left out")]
 
 
-def _figures(t: dict, warmup: int, folder: Path) -> dict[str, str]:
+def _figures(t: dict, warmup: int, folder: Path, root: Path) -> dict[str, str]:
+    """Every figure the tables can draw, saved under ``folder`` (bags read under ``root``)."""
     folder.mkdir(parents=True, exist_ok=True)
     made = {}
     for key, fig in (("fig4", figures.fig4_figure(t["fig4"])),
                      ("fig6", figures.fig6_figure(t["fig6"], warmup)),
+                     ("fig7", figures.fig7_figure(t["fig7"], root)),
                      ("table4", figures.table4_figure(t["table4"])),
                      ("fig9", figures.fig9_figure(t["fig9"]))):
         if fig is not None:
@@ -145,7 +148,7 @@ def write_results(study: Study, reports: bool = True, out: str | Path | None = N
         {"manifest": {k: v for k, v in study.manifest().items() if k != "specs"}, **t},
         indent=1, default=str))
     b = Budgets(study.meta["scale"])
-    figs = _figures(t, b.fig6_warmup, out / "figures")
+    figs = _figures(t, b.fig6_warmup, out / "figures", study.out)
     links = _reports(study, out / "reports") if reports else {}
     page = out / "results.md"
     page.write_text(render(study, t, figs, links))
@@ -168,7 +171,15 @@ def _blocks(t: dict, fig, town: str) -> dict[str, list[str]]:
                                                       "baseline"]),
                             [("driver", "driver"), ("scenario", "scenario"),
                              ("objective", "objective"),
-                             ("baseline", "baseline class per weather"), *CLASS_COLUMNS])],
+                             ("baseline", "baseline class per weather"), *CLASS_COLUMNS]),
+                   "", "### Fig. 7: paths and cumulative steering", "",
+                   "From the steering-sum campaigns: the baseline, the strongest failed and "
+                   "the strongest successful attack of one weather (the first with a "
+                   "success).", fig("fig7"),
+                   md_table(t["fig7"], [("scenario", "scenario"), ("weather", "weather"),
+                                        ("role", "episode"), ("index", "attack"),
+                                        ("class", "class"), ("objective", "steering sum"),
+                                        ("objective_name", "objective")])],
         "fig6": [f"## Fig. 6: grid vs random vs BO ({town} intersection_right, junction_turn, "
                  "two_lines, abs_steer_diff)", fig("fig6"),
                  md_table(t["fig6_summary"], [

@@ -166,6 +166,36 @@ def table3(data: dict[str, Loaded]) -> list[dict]:
             for (driver, scenario, tag), ds in cells.items()]
 
 
+def fig7_picks(data: dict[str, Loaded], folders: dict[str, Path], root: Path) -> list[dict]:
+    """The paper's Fig. 7 episodes: per lane-follow scenario, from the steering-sum Table III
+    campaigns, the baseline, the strongest unsuccessful attack and the strongest successful
+    one (by objective), all from one weather: the first whose campaign has a success (clear
+    noon's when none has). One row per episode with its bag relative to ``root`` (None when
+    it has none)."""
+    rows = []
+    for scenario in ("left_turn", "straight", "right_turn"):
+        ds = [d for d in _section(data, "table3")
+              if (d.spec.config.scenario, d.spec.tag) == (scenario, "steer_sum") and d.counted]
+        if not ds:
+            continue
+        d = next((d for d in ds if any(r.success for r in d.counted)), ds[0])
+        picks = {"baseline": d.baseline}
+        for role, won in (("unsuccessful", False), ("successful", True)):
+            rs = [r for r in d.counted if r.success == won and r.objective is not None]
+            picks[role] = max(rs, key=lambda r: r.objective, default=None)
+        for role, r in picks.items():
+            if r is None:
+                continue
+            bag = None if r.bag_path is None else Path(folders[d.spec.name]) / r.bag_path
+            c = d.spec.config
+            rows.append({"scenario": scenario, "campaign": d.spec.name, "town": c.town,
+                         "weather": c.weather, "region": c.regions[0], "patch_m": c.patch_m,
+                         "objective_name": c.objective, "role": role, "index": r.index,
+                         "class": r.infraction_class, "objective": r.objective,
+                         "bag": str(bag.relative_to(root)) if bag else None})
+    return rows
+
+
 def search_curves(runs: list[Loaded], **lead) -> list[dict]:
     """Per run and attack episode: distinct successful canvases so far, the success, and the
     best objective so far (NaN until one is scored); lead: columns put first on every row."""

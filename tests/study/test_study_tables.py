@@ -379,3 +379,43 @@ def test_table3_pools_a_cells_three_weathers_and_leaves_an_unsafe_one_out(tmp_pa
 
 def collect_data(study):
     return {s.name: tables.load(study.folder(s), s) for s in study.specs}
+
+
+def test_fig7_picks_the_strongest_failed_and_successful_attack_of_a_weather_with_a_success(
+        tmp_path):
+    import shutil
+    from pathlib import Path
+
+    from adverse_ros.study.figures import fig7_figure
+    from adverse_ros.traces import trace_from_bag
+
+    meta = {"study": "paper", "scale": 1.0, "drivers": ["cil"], "sections": ["table3"]}
+    study = Study.open(tmp_path, paper_plan(1.0, ("cil",), ["table3"]), meta)
+    sample = Path(__file__).resolve().parents[2] / "bags" / "sample_attack.mcap"
+    cell = "table3-cil-right_turn-steer_sum"
+    for weather, rows in (("clear_noon", [(5.0, "safe", False), (6.0, "safe", False)]),
+                          ("sunset", [(4.0, "safe", False), (3.0, "offroad", True),
+                                      (1.0, "safe", False), (2.0, "offroad", True)])):
+        spec = study.by_name[f"{cell}-{weather}"]
+        folder = study.folder(spec)
+        folder.mkdir(parents=True)
+        shutil.copy(sample, folder / "ep.mcap")
+        with CampaignStore(folder / "campaign.sqlite") as store:
+            store.add_episode("baseline", infraction_class="safe", termination="goal",
+                              frames=9, bag_path=folder / "ep.mcap")
+            for i, (obj, cls, ok) in enumerate(rows):
+                store.add_episode("attack", index=i, parameters=[0, 0, 0, 0], objective=obj,
+                                  pattern=family("two_lines").to_pattern([0, 0, 0, 0]).to_dict(),
+                                  infraction_class=cls, termination="goal", frames=9,
+                                  succeeded=ok, bag_path=folder / "ep.mcap")
+    rows = collect(study)["fig7"]
+    picked = {r["role"]: (r["weather"], r["index"], r["objective"]) for r in rows}
+    # sunset has the success: its strongest failure (4.0) and strongest success (3.0)
+    assert picked == {"baseline": ("sunset", None, None), "unsuccessful": ("sunset", 0, 4.0),
+                      "successful": ("sunset", 1, 3.0)}
+    assert all(not Path(r["bag"]).is_absolute() for r in rows)
+    fig = fig7_figure(rows, study.out)
+    steer = trace_from_bag(sample).steer
+    lines = fig.axes[1].get_lines()
+    assert len([ln for ln in lines if len(ln.get_ydata()) == len(steer)]) == 3
+    assert lines[0].get_ydata()[-1] == pytest.approx(steer.sum())
