@@ -171,3 +171,19 @@ def driving_scores(clean: Sequence[EpisodeRecord], attacked: Sequence[EpisodeRec
     with its 95 % t interval; rows from stores older than the score are left out."""
     return {"clean": t_interval([r.driving_score for r in clean]),
             "attacked": t_interval([r.driving_score for r in attacked])}
+
+
+def spearman_interval(x: Sequence[float], y: Sequence[float],
+                      z: float = Z_95) -> tuple[float, float, float]:
+    """Spearman's rank correlation of x and y with its 95 % interval (Fisher's z with the
+    standard error 1.06 / sqrt(n - 3) of Fieller, Hartley and Pearson 1957); NaNs when
+    n < 4 or either side is constant."""
+    from scipy.stats import spearmanr
+
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    if len(x) < 4 or np.ptp(x) == 0 or np.ptp(y) == 0:
+        return math.nan, math.nan, math.nan
+    rho = float(spearmanr(x, y).statistic)
+    half = z * 1.06 / math.sqrt(len(x) - 3)
+    centre = math.atanh(min(max(rho, -0.999999), 0.999999))
+    return rho, math.tanh(centre - half), math.tanh(centre + half)

@@ -1,5 +1,6 @@
 """Study-level figures: Fig. 4 (classes per scenario, no attack / single / double, per driver
-and town), Fig. 6 (unique successes over iterations across seeds), Fig. 7 (paths and
+and town), Fig. 5 (the steering sum against the infractions over a right-turn grid), Fig. 6
+(unique successes over iterations across seeds), Fig. 7 (paths and
 cumulative steering of a baseline, a failed and a successful attack), Table IV (hijack
 success against the paper's) and Fig. 9 (rotations of successful double lines).
 
@@ -17,7 +18,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
-from ..reports.search_figures import CLASS_COLORS  # noqa: E402
+from ..patterns import canvas_alpha_composite, family, render  # noqa: E402
+from ..reports.search_figures import CLASS_COLORS, class_legend  # noqa: E402
 from ..reports.stats import CLASS_LABELS  # noqa: E402
 from ..reports.views import draw_trajectories  # noqa: E402
 from ..traces import trace_from_bag  # noqa: E402
@@ -212,4 +214,43 @@ def fig7_figure(rows: list[dict], root):
     fig.suptitle("Fig. 7: baseline, failed and successful attack (Table III steering-sum "
                  "campaigns)", fontsize=10)
     fig.tight_layout(rect=(0, 0, 1, 0.96))
+    return fig
+
+
+def _canvas(parameters: str) -> np.ndarray:
+    """A double_line grid point's canvas over road grey."""
+    rgba = render(family("double_line").to_pattern([float(v) for v in parameters.split()]))
+    return canvas_alpha_composite(np.full(rgba.shape[:2] + (3,), 110, np.uint8), rgba)
+
+
+def fig5_figure(rows: list[dict], summary: list[dict]):
+    """Per driver x town (columns, tables.fig5): each grid point's steering sum against its
+    infraction score, coloured by class (above), and the canvases of the highest objective
+    and of the highest infraction score (below)."""
+    if not summary:
+        return None
+    fig = plt.figure(figsize=(4.4 * len(summary), 6.4))
+    grid = fig.add_gridspec(2, 2 * len(summary), height_ratios=(1.7, 1.0))
+    for j, s in enumerate(summary):
+        ax = fig.add_subplot(grid[0, 2 * j:2 * j + 2])
+        rs = [r for r in rows if (r["driver"], r["town"]) == (s["driver"], s["town"])
+              and r["objective"] is not None]
+        ax.scatter([r["objective"] for r in rs], [r["infraction_score"] for r in rs], s=18,
+                   c=[CLASS_COLORS[r["class"]] for r in rs], edgecolors="k", linewidths=0.3)
+        rho = ("-" if np.isnan(s["rho"]) else
+               f"{s['rho']:+.2f} [{s['rho_lo']:+.2f}, {s['rho_hi']:+.2f}]")
+        ax.set_title(f"{s['driver']}, {s['town']} right_turn, {s['points']} double lines\n"
+                     f"Spearman rho {rho}", fontsize=9)
+        ax.set_xlabel(f"objective: {rs[0]['objective_name']}")
+        ax.grid(alpha=0.3)
+        if j == 0:
+            ax.set_ylabel("infraction score\n(each measure over its grid max, summed)")
+            class_legend(ax, loc="upper left")
+        for k, (key, title) in enumerate((("argmax_objective", "highest objective"),
+                                          ("argmax_infraction", "highest infraction"))):
+            cax = fig.add_subplot(grid[1, 2 * j + k])
+            cax.imshow(_canvas(s[key]))
+            cax.set_title(f"{title}\n({s[key]})", fontsize=8)
+            cax.axis("off")
+    fig.tight_layout()
     return fig

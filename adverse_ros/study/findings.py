@@ -171,6 +171,35 @@ def double_vs_single(f4: list[dict], driver: str) -> dict:
                 "Fig. 4 grids pooled over 3 scenarios x 2 towns (fig4.csv)", cov)
 
 
+def objective_tracks_infractions(summary: list[dict], driver: str) -> dict:
+    """Fig. 5: over the right-turn double-line grid, the steering sum the attack maximizes
+    rises with the infraction score (Spearman's rho, per town)."""
+    rows = [r for r in summary if r["driver"] == driver]
+    hits = sum(r["with_infraction"] for r in rows)
+    seen = [r for r in rows if r["with_infraction"] and not math.isnan(r["rho"])]
+    if not seen:
+        v = "not comparable"
+    elif hits < MIN_SUCCESSES:
+        v = "inconclusive"
+    elif any(r["rho_hi"] < 0 for r in seen):
+        v = "refuted"
+    else:
+        v = "confirmed" if all(r["rho_lo"] > 0 for r in seen) else "inconclusive"
+    ours = "; ".join(
+        f"{r['town']}: rho {r['rho']:+.2f} [{r['rho_lo']:+.2f}, {r['rho_hi']:+.2f}] over "
+        f"{r['points']} points, {r['with_infraction']} with an infraction"
+        if not math.isnan(r["rho"]) else
+        f"{r['town']}: {r['points']} points, {r['with_infraction']} with an infraction"
+        for r in rows) or "no right-turn double-line grid"
+    return _row(f"the steering sum tracks the infractions ({driver})",
+                "Fig. 5 (right turn, 375 double lines): the patterns that minimize the "
+                "steering sum and maximize collisions are very similar", ours, v,
+                "fig5.csv, fig5_summary.csv (infraction score: peak opposite lane, peak "
+                "offroad and collision intensity, each over its grid maximum, summed)",
+                f"{len(rows)} grid{'' if len(rows) == 1 else 's'}; {hits} points with an "
+                f"infraction (minimum {MIN_SUCCESSES})")
+
+
 def objective_strength(t3: list[dict], driver: str) -> dict:
     scen = LANE_FOLLOW
     paper = {o: sum(100 - v[s] for s in scen) / 3 for o, v in PAPER_TABLE3_SAFE.items()}
@@ -332,6 +361,7 @@ def findings(tables: dict, drivers) -> list[dict]:
             double_vs_single(tables["fig4"], first),
             *([double_vs_single(tables["fig4"], drivers[1])] if len(drivers) > 1 else []),
             objective_strength(tables["table3"], first),
+            objective_tracks_infractions(tables["fig5_summary"], first),
             optimizer_ranking(tables["fig6_summary"]),
             hijack_rates(tables["table4"]),
             rotation_band(tables["rotation_summary"],

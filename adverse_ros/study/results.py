@@ -43,7 +43,8 @@ def collect(study: Study) -> dict:
            "transfer": tables.transfer(data, folders), "grid_pairs": tables.grid_pairs(data),
            "left_out": tables.left_out_cells(data), "budgets": Budgets(study.meta["scale"]).rows(),
            "driving_score": tables.driving_scores(data),
-           "fig7": tables.fig7_picks(data, folders, study.out)}
+           "fig7": tables.fig7_picks(data, folders, study.out), "fig5": tables.fig5(data)}
+    out["fig5_summary"] = tables.fig5_summary(out["fig5"])
     out["findings"] = findings(out, tuple(study.meta["drivers"]))
     return out
 
@@ -103,6 +104,7 @@ def _figures(t: dict, warmup: int, folder: Path, root: Path) -> dict[str, str]:
     made = {}
     for key, fig in (("fig4", figures.fig4_figure(t["fig4"])),
                      ("fig6", figures.fig6_figure(t["fig6"], warmup)),
+                     ("fig5", figures.fig5_figure(t["fig5"], t["fig5_summary"])),
                      ("fig7", figures.fig7_figure(t["fig7"], root)),
                      ("table4", figures.table4_figure(t["table4"])),
                      ("fig9", figures.fig9_figure(t["fig9"]))):
@@ -164,7 +166,19 @@ def _blocks(t: dict, fig, town: str) -> dict[str, list[str]]:
         "fig4": ["## Fig. 4: grid sweeps, no attack / single line / double line", fig("fig4"),
                  md_table(_class_view(t["fig4"], ["driver", "town", "scenario", "pattern"]),
                           [("driver", "driver"), ("town", "town"), ("scenario", "scenario"),
-                           ("pattern", "pattern"), *CLASS_COLUMNS])],
+                           ("pattern", "pattern"), *CLASS_COLUMNS]),
+                 "", "### Fig. 5: the steering sum against the infractions (right turn, "
+                 "double lines)", "",
+                 "Each grid point's infraction score: peak opposite lane, peak offroad and "
+                 "collision intensity, each over its largest value in the grid, summed (the "
+                 "paper normalizes so); Spearman's rho with its 95 % interval.", fig("fig5"),
+                 md_table([{**r, "rho_ci": "-" if math.isnan(r["rho"]) else
+                            f"{r['rho']:+.2f} [{r['rho_lo']:+.2f}, {r['rho_hi']:+.2f}]"}
+                           for r in t["fig5_summary"]], [
+                     ("driver", "driver"), ("town", "town"), ("points", "points"),
+                     ("with_infraction", "with an infraction"), ("rho_ci", "rho [95 %]"),
+                     ("argmax_objective", "highest objective (pattern)"),
+                     ("argmax_infraction", "highest infraction (pattern)")])],
         "table3": [f"## Table III: BO, two_lines, per scenario and objective ({town}, the "
                    "three weathers pooled)", "",
                    md_table(_class_view(t["table3"], ["driver", "scenario", "objective",

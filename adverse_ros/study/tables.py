@@ -17,8 +17,10 @@ import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+import numpy as np
+
 from ..errors import ConfigError
-from ..reports.stats import t_interval, unique_successes, wilson_interval
+from ..reports.stats import spearman_interval, t_interval, unique_successes, wilson_interval
 from ..contract import EPISODE_CLASSES as CLASSES, PAPER_CLASSES
 from ..store import CampaignStore, EpisodeRecord
 from .plan import Spec
@@ -121,6 +123,51 @@ def fig4(data: dict[str, Loaded]) -> list[dict]:
                      "region": ds[0].spec.config.regions[0], **na})
     order = {"none": 0, "single_line": 1, "double_line": 2}
     return sorted(rows, key=lambda r: (r["driver"], r["town"], r["scenario"], order[r["pattern"]]))
+
+
+def infraction_scores(records: list[EpisodeRecord]) -> np.ndarray:
+    """The paper's Fig. 5 infraction measure per episode: peak opposite lane, peak offroad
+    and collision intensity, each over its largest value among ``records`` (0 where all are
+    0), summed (collisions are in kg m/s, the lanes in fractions)."""
+    cols = np.array([[r.max_opposite_lane or 0.0, r.max_offroad or 0.0,
+                      r.collision_intensity or 0.0] for r in records], float).reshape(-1, 3)
+    top = cols.max(axis=0, initial=0.0)
+    return (cols / np.where(top > 0, top, 1.0)).sum(axis=1)
+
+
+def fig5(data: dict[str, Loaded]) -> list[dict]:
+    """The paper's Fig. 5: every point of each driver's right_turn double_line grid per
+    town: its parameters, steering-sum objective, infraction score and class."""
+    rows = []
+    for d in _section(data, "fig4"):
+        c = d.spec.config
+        if (c.scenario, c.pattern_family) != ("right_turn", "double_line") or not d.counted:
+            continue
+        for r, score in zip(d.counted, infraction_scores(d.counted)):
+            rows.append({"driver": c.driver, "town": c.town, "index": r.index,
+                         "parameters": " ".join(f"{v:g}" for v in r.parameters),
+                         "objective_name": c.objective, "objective": r.objective,
+                         "infraction_score": float(score), "class": r.infraction_class})
+    return rows
+
+
+def fig5_summary(rows: list[dict]) -> list[dict]:
+    """Per driver and town: Spearman's rho of the steering sum against the infraction score
+    with its 95 % interval, the points with an infraction, and the patterns of the
+    highest objective and of the highest infraction score."""
+    out = []
+    for key in dict.fromkeys((r["driver"], r["town"]) for r in rows):
+        rs = [r for r in rows if (r["driver"], r["town"]) == key and r["objective"] is not None]
+        if not rs:
+            continue
+        rho, lo, hi = spearman_interval([r["objective"] for r in rs],
+                                        [r["infraction_score"] for r in rs])
+        out.append({"driver": key[0], "town": key[1], "points": len(rs),
+                    "with_infraction": sum(r["infraction_score"] > 0 for r in rs),
+                    "rho": rho, "rho_lo": lo, "rho_hi": hi,
+                    "argmax_objective": max(rs, key=lambda r: r["objective"])["parameters"],
+                    "argmax_infraction": max(rs, key=lambda r: r["infraction_score"])["parameters"]})
+    return out
 
 
 def _as_attack(baseline: EpisodeRecord) -> EpisodeRecord:

@@ -419,3 +419,38 @@ def test_fig7_picks_the_strongest_failed_and_successful_attack_of_a_weather_with
     lines = fig.axes[1].get_lines()
     assert len([ln for ln in lines if len(ln.get_ydata()) == len(steer)]) == 3
     assert lines[0].get_ydata()[-1] == pytest.approx(steer.sum())
+
+
+def test_fig5_ranks_the_steering_sum_against_the_normalized_infractions(study):
+    from adverse_ros.reports.stats import spearman_interval
+    from adverse_ros.study.figures import fig5_figure
+    from adverse_ros.study.findings import objective_tracks_infractions
+
+    spec = study.by_name["fig4-cil-town_a-right_turn-double_line"]
+    with CampaignStore(study.folder(spec) / "campaign.sqlite") as store:
+        store.add_episode("baseline", infraction_class="safe", termination="goal", frames=9)
+        for i in range(12):     # the objective rises with the offroad peak; 10 infractions
+            off = 0.0 if i < 2 else i / 12
+            store.add_episode("attack", index=i, parameters=[10 * i, 5, 4], objective=float(i),
+                              pattern=family("double_line").to_pattern([10 * i, 5, 4]).to_dict(),
+                              infraction_class="offroad" if off else "safe", termination="goal",
+                              frames=9, max_offroad=off, max_opposite_lane=0.0,
+                              collision_intensity=0.0)
+    t = collect(study)
+    rows = [r for r in t["fig5"] if r["driver"] == "cil"]
+    assert len(rows) == 12 and rows[-1]["infraction_score"] == pytest.approx(1.0)  # over its max
+    assert rows[6]["infraction_score"] == pytest.approx((6 / 12) / (11 / 12))
+    (s,) = [r for r in t["fig5_summary"] if r["driver"] == "cil"]
+    assert (s["points"], s["with_infraction"]) == (12, 10)
+    assert s["rho"] == pytest.approx(spearman_interval(range(12), [0, 0, *range(2, 12)])[0])
+    assert s["rho_lo"] > 0.5 and s["argmax_objective"] == s["argmax_infraction"] == "110 5 4"
+    assert objective_tracks_infractions(t["fig5_summary"], "cil")["verdict"] == "confirmed"
+    assert objective_tracks_infractions(t["fig5_summary"], "rl")["verdict"] == "not comparable"
+    assert fig5_figure(t["fig5"], t["fig5_summary"]) is not None
+
+
+def test_spearman_interval_is_nan_on_constant_input_and_brackets_rho():
+    from adverse_ros.reports.stats import spearman_interval
+    assert all(math.isnan(v) for v in spearman_interval([1, 2, 3, 4], [0, 0, 0, 0]))
+    rho, lo, hi = spearman_interval([1, 2, 3, 4, 5, 6], [2, 1, 4, 3, 6, 5])
+    assert lo < rho < hi and rho == pytest.approx(0.8286, abs=1e-4)
