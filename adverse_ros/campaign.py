@@ -58,7 +58,9 @@ class Campaign:
         if (runner is None) == (pool is None):
             raise ConfigError("a campaign takes an episode runner or a pool of workers, not both")
         self.cfg, self.runner = cfg, runner
-        self.pool = pool if pool is not None else InlinePool(runner)
+        # a named runner (an episode worker of a study) is the worker each episode names
+        self.pool = pool if pool is not None else InlinePool(runner,
+                                                             getattr(runner, "name", "local:0"))
         self.log = log or (lambda line: tqdm.write(line, file=sys.stderr))
         self.out = Path(out_dir)
         self.store = CampaignStore(self.out / "campaign.sqlite")

@@ -9,11 +9,14 @@ or a node of its graph) leaves the pool and its episode is re-run on another.
 from __future__ import annotations
 
 import contextlib
+import socket
 import tempfile
 
 from adverse_ros.errors import EpisodeError
 from adverse_ros.parallel import LOST, EpisodeJob, Outcome
 from cli.workers import READY_TIMEOUT_S, EpisodeWorker, WorkerSpec
+
+CONNECT_TIMEOUT_S = 5.0        # [s] for a head's port to accept a connection
 
 
 class EpisodeActor:
@@ -36,18 +39,34 @@ class EpisodeActor:
         self.worker.close()
 
 
+def join_cluster(address: str, verbose: bool = False) -> None:
+    """ray.init at ``address`` ('auto' or host:port); EpisodeError in one line when no head
+    answers there (a host:port is tried first, so that Ray does not retry for minutes)."""
+    import ray
+
+    host, _, port = address.rpartition(":")
+    if host and port.isdigit():
+        try:
+            socket.create_connection((host, int(port)), timeout=CONNECT_TIMEOUT_S).close()
+        except OSError as exc:
+            raise EpisodeError(f"cannot join the Ray cluster at {address!r}: nothing answers "
+                               f"there ({exc.strerror or exc}); start one with `ray start "
+                               f"--head`") from None
+    try:
+        ray.init(address=address, logging_level="warning", log_to_driver=verbose,
+                 configure_logging=True)
+    except (ConnectionError, RuntimeError, ValueError) as exc:
+        raise EpisodeError(f"cannot join the Ray cluster at {address!r}: "
+                           f"{' '.join(str(exc).split())[:200]}") from None
+
+
 class RayPool:
     """``n`` EpisodeActors on the Ray cluster at ``address`` (None: one per cluster CPU)."""
 
     def __init__(self, spec: WorkerSpec, n: int | None, address: str):
         import ray
 
-        try:
-            ray.init(address=address, logging_level="warning", log_to_driver=spec.verbose,
-                     configure_logging=True)
-        except (ConnectionError, RuntimeError, ValueError) as exc:
-            raise EpisodeError(f"cannot join the Ray cluster at {address!r}: "
-                               f"{' '.join(str(exc).split())[:200]}") from None
+        join_cluster(address, spec.verbose)
         self.actors: dict[str, object] = {}
         self.flight: dict = {}                         # object ref -> (worker name, job)
         self.pids: dict[str, dict[str, int]] = {}
@@ -63,7 +82,7 @@ class RayPool:
                                f"CPUs; each worker takes 1)") from None
         except ray.exceptions.RayError as exc:
             self._shutdown(handles)
-            raise EpisodeError(f"a Ray worker could not start: {_first_line(exc)}") from None
+            raise EpisodeError(f"a Ray worker could not start: {first_line(exc)}") from None
         for h, (name, pids) in zip(handles, infos):
             self.actors[name], self.pids[name] = h, pids
 
@@ -89,7 +108,7 @@ class RayPool:
             out = ray.get(ref)
         except ray.exceptions.RayActorError as exc:
             self._drop(name)
-            return Outcome(job, name, LOST, error=f"Ray worker {name} died: {_first_line(exc)}")
+            return Outcome(job, name, LOST, error=f"Ray worker {name} died: {first_line(exc)}")
         if out.kind == LOST:
             self._drop(name)
         return out
@@ -119,6 +138,6 @@ class RayPool:
         self.flight.clear()
 
 
-def _first_line(exc: BaseException) -> str:
+def first_line(exc: BaseException) -> str:
     lines = [x.strip() for x in str(exc).splitlines() if x.strip()]
     return (lines[0] if lines else type(exc).__name__)[:200]

@@ -14,7 +14,9 @@ episodes instead): a study has dozens of campaigns, so this keeps every graph bu
 a barrier, and each campaign is the same whatever --workers is (a sequential BO). Workers
 die with the parent (parent-death signal); kill the study at any moment and run the same
 command again: every campaign continues where it stopped. A worker that fails is started
-again (its campaign resumes), up to MAX_FAILURES times per run.
+again (its campaign resumes), up to MAX_FAILURES times per run. With --ray ADDRESS the
+workers are actors on a Ray cluster and this process keeps the study folder
+(cli/study_ray.py).
 """
 from __future__ import annotations
 
@@ -83,8 +85,13 @@ def add_arguments(p) -> None:
     p.add_argument("--scale", type=number("scale"), default=1.0,
                    help="multiplies every budget (paper at 1: about 3,700 episodes; "
                         "samplers: 1,350 a cell)")
-    p.add_argument("--workers", type=positive_int("workers"), default=1,
-                   help="graphs running campaigns at once")
+    p.add_argument("--workers", type=positive_int("workers"), default=None,
+                   help="graphs running campaigns at once (default 1; with --ray, one per "
+                        "cluster CPU)")
+    p.add_argument("--ray", metavar="ADDRESS", default=None,
+                   help="run the campaigns as actors on the Ray cluster at ADDRESS ('auto', "
+                        "or host:port of `ray start --head`); this process keeps the study "
+                        "folder")
     p.add_argument("--drivers", type=_list_of("drivers", _driver), default=None,
                    help="one or two drivers, comma-separated (default: paper cil,rl; "
                         "samplers cil)")
@@ -117,10 +124,18 @@ def run(args) -> int:
     study = Study.open(args.out, specs, meta)
     if args.worker is not None:
         return _work(study, args)
-    print(f"study {args.study} in {args.out}: {len(specs)} campaigns, {args.workers} "
-          f"worker(s) (rerun the same command to resume)", file=sys.stderr)
+    workers = f"{args.workers} worker(s)" if args.workers else "1 worker"
+    where = (f"the Ray cluster at {args.ray}, " + (workers if args.workers else "a worker per "
+             "CPU")) if args.ray else workers
+    print(f"study {args.study} in {args.out}: {len(specs)} campaigns on {where} (rerun the "
+          f"same command to resume)", file=sys.stderr)
     t0 = time.monotonic()
-    _schedule(study, args)
+    if args.ray is not None:
+        from cli.study_ray import schedule
+        schedule(study, args)
+    else:
+        args.workers = args.workers or 1
+        _schedule(study, args)
     from adverse_ros.study.results import write_results
     from adverse_ros.study.samplers import write_samplers_results
 

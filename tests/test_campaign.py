@@ -158,3 +158,13 @@ def test_a_campaign_whose_clean_run_is_not_safe_is_refused_naming_the_cell(tmp_p
     allowed = replace(cfg, allow_unsafe_baseline=True)
     out = Campaign(allowed, tmp_path / "d", UnsafeBaseline()).run(progress=False)
     assert out["attacks"] == 3 and "--allow-unsafe-baseline" in out["success_rule"]
+
+
+def test_episodes_name_the_runner_that_ran_them_else_local_0(tmp_path):
+    cfg = AttackConfig(scenario="straight", optimizer="random", budget=2, seed=1)
+    named = FakeRunner()
+    named.name = "ray:abcd1234/2"
+    Campaign(cfg, tmp_path / "named", named).run(progress=False)
+    Campaign(cfg, tmp_path / "plain", FakeRunner()).run(progress=False)
+    assert Campaign(cfg, tmp_path / "named", FakeRunner()).store.workers() == {"ray:abcd1234/2": 3}
+    assert Campaign(cfg, tmp_path / "plain", FakeRunner()).store.workers() == {"local:0": 3}

@@ -83,3 +83,18 @@ def test_a_study_with_towns_it_cannot_use_is_one_line(tmp_path, towns, message):
     code, err = cli_case(["study", "paper", "--towns", towns, "--out", str(tmp_path)])
     _one_line(code, err, message)
     assert not (tmp_path / "manifest.json").exists()
+
+
+@pytest.mark.parametrize("command", [["study", "paper", "--sections", "fig6", "--drivers",
+                                      "expert", "--scale", "0.02"],
+                                     ["attack", "--driver", "expert", "--budget", "2"]])
+def test_a_ray_address_where_nothing_answers_is_one_line(tmp_path, command):
+    import socket
+    with socket.socket() as s:                       # a port no one listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    code, err = cli_case([*command, "--ray", f"127.0.0.1:{port}", "--out", str(tmp_path / "o")])
+    # the run's banner may come first; the error is one line, and the last
+    assert code != 0 and "Traceback" not in err and "internal error" not in err, err
+    last = err.strip().splitlines()[-1]
+    assert f"cannot join the Ray cluster at '127.0.0.1:{port}': nothing answers" in last, err

@@ -82,3 +82,51 @@ def test_a_ray_campaign_runs_on_both_nodes_and_reruns_a_killed_workers_episode(t
     lost = [x for x in camp.stderr if "running it on another worker, try 2 of 3" in x]
     assert len(lost) == 1 and f"Ray worker {victim} died" in lost[0], \
         [x for x in camp.stderr if "try" in x]
+
+
+@pytest.mark.slow
+def test_a_study_on_ray_runs_on_both_nodes_and_reruns_a_killed_workers_campaign(tmp_path):
+    from adverse_ros.store import CampaignStore
+    from adverse_ros.study import paper_plan
+
+    out = tmp_path / "study"
+    planned = len(paper_plan(0.02, ("expert",), ("fig6",)))
+    with ray_cluster() as address:
+        proc = subprocess.Popen(
+            [sys.executable, "run_graph.py", "study", "paper", "--out", str(out), "--scale",
+             "0.02", "--drivers", "expert", "--sections", "fig6", "--ray", address,
+             "--workers", "2", "--no-reports"], cwd=Path(__file__).resolve().parents[2],
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        lines: queue.Queue = queue.Queue()
+        reader = threading.Thread(target=lambda: [lines.put(x) for x in proc.stdout],
+                                  daemon=True)
+        reader.start()
+        seen, deadline = [], time.monotonic() + 300
+        while not any("complete on ray:" in x for x in seen):
+            assert proc.poll() is None, seen[-10:]
+            assert time.monotonic() < deadline, seen[-10:]
+            with contextlib.suppress(queue.Empty):
+                seen.append(lines.get(timeout=0.2))
+        ready = [x for x in seen if " ready for expert (pid " in x]
+        assert len(ready) == 2, seen
+        victim = int(ready[0].rsplit("(pid ", 1)[1].rstrip(")\n"))
+        os.kill(victim, signal.SIGKILL)                       # an actor, with its graph
+        status = proc.wait(300)
+        reader.join(10)
+    while not lines.empty():
+        seen.append(lines.get_nowait())
+    assert status == 0, seen[-10:]
+    assert any(f"all {planned} campaigns complete" in x for x in seen), seen[-10:]
+    died = [x for x in seen if "died running" in x]
+    assert len(died) == 1 and "running it again (2 of 3)" in died[0], died
+    nodes = set()
+    for folder in sorted((out / "campaigns").iterdir()):
+        with CampaignStore(folder / "campaign.sqlite") as store:
+            rows = store.episodes()
+            assert [r.role for r in rows] == ["baseline", "attack"], folder.name
+            nodes |= {r.worker.split("/")[0] for r in rows}
+        assert {p.name for p in (folder / "bags").glob("*.mcap")} == \
+            {Path(r.bag_path).name for r in rows}
+    assert len(list((out / "campaigns").iterdir())) == planned
+    assert len(nodes) == 2, nodes                              # both nodes ran campaigns
+    assert not list(out.glob(".incoming-*")) and (out / "results" / "results.md").is_file()
