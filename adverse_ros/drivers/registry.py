@@ -11,6 +11,7 @@ from .base import Driver
 VARIANTS = {
     "cil_defended": ("cil", "cil_defended.pt"),    # fine-tuned on painted lines (learning/defence.py)
     "cil_corners": ("cil", "cil_corners.pt"),      # trained in town_a and town01 (CARLA's corners)
+    "pilotnet_corners": ("pilotnet", "pilotnet_corners.pt"),   # the same data
 }
 BUILTIN = ("expert", "cil", "pilotnet", "rl", *VARIANTS)
 # Every built-in driver with weights: name -> (architecture, file in weights/).
