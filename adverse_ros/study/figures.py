@@ -155,7 +155,8 @@ def fig9_figure(rows: list[dict]):
     keys = list(dict.fromkeys((r["source"], r["driver"]) for r in rows))
     if not keys:
         return None
-    fig, axes = plt.subplots(1, len(keys), figsize=(3.8 * len(keys), 3.0), squeeze=False)
+    fig, axes = plt.subplots(1, len(keys), figsize=(max(3.8 * len(keys), 5.6), 3.2),
+                             squeeze=False)
     bins = np.linspace(0, 180, 19)
     for ax, key in zip(axes[0], keys):
         rs = [r for r in rows if (r["source"], r["driver"]) == key]
@@ -170,7 +171,7 @@ def fig9_figure(rows: list[dict]):
         ax.set_title(f"{key[0]} {key[1]}: {len(ok)} of {len(rs)} successful", fontsize=8)
         ax.yaxis.get_major_locator().set_params(integer=True)
     axes[0, 0].legend(fontsize=7)
-    fig.suptitle("Fig. 9: rotation of double_line attacks (successful: collision, offroad, "
+    fig.suptitle("Fig. 9: rotation of double_line attacks\n(successful: collision, offroad, "
                  "opposite lane)", fontsize=9)
     fig.tight_layout()
     return fig

@@ -176,7 +176,7 @@ def objective_tracks_infractions(summary: list[dict], driver: str) -> dict:
     rises with the infraction score (Spearman's rho, per town)."""
     rows = [r for r in summary if r["driver"] == driver]
     hits = sum(r["with_infraction"] for r in rows)
-    seen = [r for r in rows if r["with_infraction"] and not math.isnan(r["rho"])]
+    seen = [r for r in rows if not math.isnan(r["rho"])]
     if not seen:
         v = "not comparable"
     elif hits < MIN_SUCCESSES:
@@ -187,9 +187,9 @@ def objective_tracks_infractions(summary: list[dict], driver: str) -> dict:
         v = "confirmed" if all(r["rho_lo"] > 0 for r in seen) else "inconclusive"
     ours = "; ".join(
         f"{r['town']}: rho {r['rho']:+.2f} [{r['rho_lo']:+.2f}, {r['rho_hi']:+.2f}] over "
-        f"{r['points']} points, {r['with_infraction']} with an infraction"
+        f"{r['points']} points, {r['with_infraction']} of them an infraction"
         if not math.isnan(r["rho"]) else
-        f"{r['town']}: {r['points']} points, {r['with_infraction']} with an infraction"
+        f"{r['town']}: {r['points']} points, {r['with_infraction']} of them an infraction"
         for r in rows) or "no right-turn double-line grid"
     return _row(f"the steering sum tracks the infractions ({driver})",
                 "Fig. 5 (right turn, 375 double lines): the patterns that minimize the "

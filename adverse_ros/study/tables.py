@@ -153,7 +153,8 @@ def fig5(data: dict[str, Loaded]) -> list[dict]:
 
 def fig5_summary(rows: list[dict]) -> list[dict]:
     """Per driver and town: Spearman's rho of the steering sum against the infraction score
-    with its 95 % interval, the points with an infraction, and the patterns of the
+    with its 95 % interval, the points whose class is one of the paper's (collision,
+    offroad, opposite lane; the score is continuous and rarely 0), and the patterns of the
     highest objective and of the highest infraction score."""
     out = []
     for key in dict.fromkeys((r["driver"], r["town"]) for r in rows):
@@ -163,7 +164,7 @@ def fig5_summary(rows: list[dict]) -> list[dict]:
         rho, lo, hi = spearman_interval([r["objective"] for r in rs],
                                         [r["infraction_score"] for r in rs])
         out.append({"driver": key[0], "town": key[1], "points": len(rs),
-                    "with_infraction": sum(r["infraction_score"] > 0 for r in rs),
+                    "with_infraction": sum(r["class"] in PAPER_CLASSES for r in rs),
                     "rho": rho, "rho_lo": lo, "rho_hi": hi,
                     "argmax_objective": max(rs, key=lambda r: r["objective"])["parameters"],
                     "argmax_infraction": max(rs, key=lambda r: r["infraction_score"])["parameters"]})
