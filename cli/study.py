@@ -30,14 +30,15 @@ from pathlib import Path
 
 from adverse_ros.drivers.registry import EXTERNAL, check_spec
 from adverse_ros.errors import AdverseError, ConfigError
-from adverse_ros.study.plan import SAMPLER_CELLS, SECTIONS, TOWNS, paper_plan, samplers_plan
+from adverse_ros.study.plan import (DEFAULT_SECTIONS, SAMPLER_CELLS, SECTIONS, TOWNS, paper_plan,
+                                   samplers_plan)
 from cli.common import UsageError, number, positive_int
 from cli.launcher import REPO, Graph
 
 NAME, HELP = "study", ("reproduce the paper table by table, or compare the search strategies "
                        "(resumable, parallel workers)")
 # study -> (its plan, its sections, its default drivers)
-PLANS = {"paper": (paper_plan, SECTIONS, ("cil", "rl")),
+PLANS = {"paper": (paper_plan, DEFAULT_SECTIONS, ("cil", "rl")),
          "samplers": (samplers_plan, SAMPLER_CELLS, ("cil",))}
 STUDIES = tuple(PLANS)
 POLL_S = 2.0                    # [s] how often the parent checks workers and progress
@@ -97,7 +98,8 @@ def add_arguments(p) -> None:
                         "samplers cil)")
     p.add_argument("--sections", type=_list_of("sections", lambda _: None), default=None,
                    help=f"comma-separated: paper's of {','.join(SECTIONS)}, samplers' "
-                        f"cells of {','.join(SAMPLER_CELLS)} (default all)")
+                        f"cells of {','.join(SAMPLER_CELLS)} (default all; paper's fig6_lane only "
+                        f"when named)")
     p.add_argument("--towns", type=_list_of("towns", _town), default=TOWNS,
                    help=f"training town,test town (default {','.join(TOWNS)}; CARLA's corners: "
                         f"town01,town02): fig4 runs in both, every other campaign in the first")

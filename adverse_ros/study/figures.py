@@ -97,10 +97,25 @@ def fig4_figure(rows: list[dict]):
 
 def fig6_figure(curves: list[dict], warmup: int | None = None):
     """Unique successful attacks over iterations: per optimizer the mean over seeds (line)
-    and the range (band); BO's warm-up end dashed."""
+    and the range (band); BO's warm-up end dashed. Rows with a scenario (fig6_lane) get one
+    panel per scenario, as the paper's (a)-(c)."""
     if not curves:
         return None
-    fig, ax = plt.subplots(figsize=(7.5, 3.6))
+    panels = list(dict.fromkeys(r.get("scenario") for r in curves))
+    fig, axes = plt.subplots(1, len(panels), figsize=(7.5 if len(panels) == 1 else 11, 3.6),
+                             sharey=True, squeeze=False)
+    for ax, panel in zip(axes[0], panels):
+        _search_panel(ax, [r for r in curves if r.get("scenario") == panel], warmup)
+        if panel is not None:
+            ax.set_title(panel, fontsize=9)
+    axes[0][0].set_ylabel("unique successful attacks")
+    fig.suptitle("Fig. 6: unique successful attacks over iterations (mean over seeds, band: "
+                 "min-max)", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def _search_panel(ax, curves: list[dict], warmup: int | None) -> None:
     for k, opt in enumerate(dict.fromkeys(r["optimizer"] for r in curves)):
         seeds = sorted({r["seed"] for r in curves if r["optimizer"] == opt})
         runs = [np.array([r["unique_successes"] for r in curves
@@ -116,13 +131,8 @@ def fig6_figure(curves: list[dict], warmup: int | None = None):
         ax.axvline(warmup + 0.5, color="0.3", ls="--", lw=1)
         ax.text(warmup + 1, ax.get_ylim()[1] * 0.92, "BO warm-up ends", fontsize=7)
     ax.set_xlabel("attack episode")
-    ax.set_ylabel("unique successful attacks")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper left")
-    ax.set_title("Fig. 6: unique successful attacks over iterations (mean over seeds, band: "
-                 "min-max)", fontsize=9)
-    fig.tight_layout()
-    return fig
 
 
 def table4_figure(rows: list[dict]):

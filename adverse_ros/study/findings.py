@@ -218,22 +218,25 @@ def objective_strength(t3: list[dict], driver: str) -> dict:
                     f"{o} {x}" for o, x in every.items()), cov)
 
 
-def optimizer_ranking(f6: list[dict]) -> dict:
+def optimizer_ranking(f6: list[dict], section: str = "fig6") -> dict:
+    """BO against random and grid on the rows of one Fig. 6 section (fig6_lane: the three
+    lane-follow scenarios, pooled)."""
+    name = "BO beats grid and random" + (" (lane-follow)" if section == "fig6_lane" else "")
     by = {r["optimizer"]: r for r in f6}
     if not {"bo", "random", "grid"} <= by.keys():
-        return _row("BO beats grid and random", "Fig. 6", "section not run", "not comparable", "")
+        return _row(name, "Fig. 6", "section not run", "not comparable", "")
     u = {o: (by[o]["unique_k"], by[o]["unique_n"]) for o in by}
     v_random, v_grid = verdict(u["bo"], u["random"]), verdict(u["bo"], u["grid"])
     worst = {"refuted": 0, "not comparable": 1, "inconclusive": 2, "confirmed": 3}
     where = sorted({c for o in ("bo", "random", "grid") for c in by[o]["cells"].split()})
-    return _row("BO beats grid and random", "Fig. 6: BO finds more unique successes in 1,000 "
+    return _row(name, "Fig. 6: BO finds more unique successes in 1,000 "
                 "iterations, in all three scenarios (curves; no numbers in the text)",
                 "unique successes (distinct canvases) per episode: " + ", ".join(
                     f"{o} {show(*u[o])} (per run {by[o]['unique_final']})" for o in
                     ("bo", "random", "grid")) + f"; BO - random {show_diff(u['bo'], u['random'])}, "
                 f"BO - grid {show_diff(u['bo'], u['grid'])}",
                 min((v_random, v_grid), key=worst.get),
-                "Fig. 6 (fig6.csv); first success per run: " + ", ".join(
+                f"Fig. 6 ({section}.csv); first success per run: " + ", ".join(
                     f"{o} {by[o]['first_success']}" for o in ("bo", "random", "grid")),
                 covers(len(where), sum(k for k, _ in u.values()),
                        left=sum(by[o]["runs_left_out"] for o in ("bo", "random", "grid")))
@@ -363,6 +366,8 @@ def findings(tables: dict, drivers) -> list[dict]:
             objective_strength(tables["table3"], first),
             objective_tracks_infractions(tables["fig5_summary"], first),
             optimizer_ranking(tables["fig6_summary"]),
+            *([optimizer_ranking(tables["fig6_lane_pooled"], "fig6_lane")]
+              if tables.get("fig6_lane_pooled") else []),
             hijack_rates(tables["table4"]),
             rotation_band(tables["rotation_summary"],
                           [r for r in out if r["section"] == "fig9" and r["driver"] == first]),

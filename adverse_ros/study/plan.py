@@ -17,6 +17,9 @@ table3     BO two_lines per scenario x objective (path_deviation, the steering s
 fig6       grid vs random vs BO at the default campaign's placement (intersection_right,
            junction_turn, two_lines, abs_steer_diff): seeds 1-5 for each; a grid the budget
            walks whole runs once (a smaller budget walks a seeded shuffle of it)
+fig6_lane  the same on the paper's own Fig. 6 cells, the three lane-follow scenarios (their
+           default regions, two_lines, abs_steer_diff): seeds 1-3, 100 episodes each at
+           scale 1 (run only when named: about 2,700 episodes)
 table4     the six hijack configurations (attack_config.HIJACKS), BO two_lines
 fig9       random double_line at the default placement (rotations of the successful ones)
 transfer   per problem (town, scenario, region), the top attacks of each campaign of one
@@ -35,7 +38,8 @@ from ..attack_config import HIJACKS, AttackConfig, hijack_config
 from ..errors import ConfigError
 from ..world.weather import WEATHERS
 
-SECTIONS = ("fig4", "table3", "fig6", "table4", "fig9", "transfer")
+SECTIONS = ("fig4", "table3", "fig6", "fig6_lane", "table4", "fig9", "transfer")
+DEFAULT_SECTIONS = tuple(s for s in SECTIONS if s != "fig6_lane")
 FIG4_SCENARIOS = ("straight", "right_turn", "left_turn")
 TOWNS = ("town_a", "town_b")      # (training town, test town) unless a study names others
 TABLE3_SCENARIOS = ("left_turn", "straight", "right_turn",
@@ -50,6 +54,8 @@ STEER_SUM = {"left_turn": "steer_sum_right", "right_turn": "steer_sum_left",
 PLACEMENT = {"scenario": "intersection_right", "region": "junction_turn"}
 FIG6_SEEDS = (1, 2, 3, 4, 5)      # 4 and 5 were added after the first three had run
 FIG6_OPTIMIZERS = ("grid", "random", "bo")
+FIG6_LANE_SCENARIOS = ("left_turn", "straight", "right_turn")     # the paper's panels (a)-(c)
+FIG6_LANE_SEEDS = (1, 2, 3)
 # The samplers study: every strategy, the same budget and seeds, on the paper's three
 # lane-follow scenarios and the default campaign's junction turn (the training town,
 # two_lines, abs_steer_diff); its sections are these cells.
@@ -116,6 +122,14 @@ class Budgets:
         return two_lines_grid(self.fig6)
 
     @property
+    def fig6_lane(self) -> int:           # per run on a lane-follow cell (paper: 1,000)
+        return self._n(100)
+
+    @property
+    def fig6_lane_warmup(self) -> int:
+        return max(1, round(0.4 * self.fig6_lane))
+
+    @property
     def samplers(self) -> int:            # attack episodes per samplers-study campaign
         return self._n(30)
 
@@ -146,6 +160,10 @@ class Budgets:
              f"{self.fig6_warmup}; grid {g}^4 = {g ** 4} points, {walk}; "
              f"{len(FIG6_SEEDS)} seeds)", "paper": "1,000 (BO warm-up 400); a full two-line "
              "grid is 12,960"},
+            {"item": "Fig. 6 lane-follow run (fig6_lane)", "ours": f"{self.fig6_lane} (BO "
+             f"warm-up {self.fig6_lane_warmup}; grid {two_lines_grid(self.fig6_lane)}^4 points "
+             f"in a seeded random order; {len(FIG6_LANE_SEEDS)} seeds a cell)",
+             "paper": "1,000 (BO warm-up 400) per scenario"},
             {"item": "Table IV hijack campaign", "ours": f"{self.table4} (warm-up {self.warmup})",
              "paper": "not stated"},
             {"item": "Fig. 9 double_line", "ours": f"{self.fig9} random", "paper": "375 (grid)"},
@@ -237,6 +255,16 @@ def _fig6(b: Budgets, driver: str, town: str) -> list[Spec]:
     return out
 
 
+def _fig6_lane(b: Budgets, driver: str, town: str) -> list[Spec]:
+    res = two_lines_grid(b.fig6_lane)
+    return [Spec(f"fig6-{driver}-{scenario}-{opt}-s{seed}", "fig6_lane",
+                 AttackConfig(scenario=scenario, **road_patch(town), driver=driver,
+                              optimizer=opt, budget=b.fig6_lane, warmup=b.fig6_lane_warmup,
+                              grid_resolution=res, seed=seed), tag=opt)
+            for scenario in FIG6_LANE_SCENARIOS for opt in FIG6_OPTIMIZERS
+            for seed in FIG6_LANE_SEEDS]
+
+
 def _table4(b: Budgets, driver: str, town: str) -> list[Spec]:
     return [Spec(f"table4-{driver}-{name}", "table4",
                  hijack_config(name, **road_patch(town), driver=driver, budget=b.table4,
@@ -306,7 +334,7 @@ def _check(drivers, sections, valid, what: str, towns) -> None:
                           f"valid {what}: {', '.join(valid)}")
 
 
-def paper_plan(scale: float = 1.0, drivers=("cil", "rl"), sections=SECTIONS,
+def paper_plan(scale: float = 1.0, drivers=("cil", "rl"), sections=DEFAULT_SECTIONS,
                towns=TOWNS) -> list[Spec]:
     """Every spec of the study, in run order. drivers: one or two (the first is attacked in
     every section, the second in fig4, the abs_steer_diff row of table3 and transfer);
@@ -315,7 +343,8 @@ def paper_plan(scale: float = 1.0, drivers=("cil", "rl"), sections=SECTIONS,
     drivers, sections, towns = tuple(drivers), tuple(sections), tuple(towns)
     b, first, train = Budgets(scale), drivers[0], towns[0]
     make = {"fig4": lambda: _fig4(b, drivers, towns), "table3": lambda: _table3(b, drivers, train),
-            "fig6": lambda: _fig6(b, first, train), "table4": lambda: _table4(b, first, train),
+            "fig6": lambda: _fig6(b, first, train),
+            "fig6_lane": lambda: _fig6_lane(b, first, train), "table4": lambda: _table4(b, first, train),
             "fig9": lambda: _fig9(b, first, train)}
     specs = [s for name in SECTIONS if name in sections and name in make for s in make[name]()]
     if "transfer" in sections and len(drivers) == 2:

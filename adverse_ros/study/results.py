@@ -38,6 +38,9 @@ def collect(study: Study) -> dict:
     rot = tables.rotations(data)
     out = {"fig4": tables.fig4(data), "table3": tables.table3(data),
            "fig6": tables.fig6_curves(data), "fig6_summary": tables.fig6_summary(data),
+           "fig6_lane": tables.fig6_lane_curves(data),
+           "fig6_lane_summary": tables.fig6_lane_summary(data),
+           "fig6_lane_pooled": tables.fig6_summary(data, "fig6_lane"),
            "table4": tables.table4(data, PAPER_TABLE4), "fig9": rot,
            "rotation_summary": tables.rotation_summary(rot),
            "transfer": tables.transfer(data, folders), "grid_pairs": tables.grid_pairs(data),
@@ -98,12 +101,13 @@ CLASS_COLUMNS = [("n", "n"), ("safe", "% safe"), ("collision", "% collision"),
                  ("left_out", "left out")]
 
 
-def _figures(t: dict, warmup: int, folder: Path, root: Path) -> dict[str, str]:
+def _figures(t: dict, b: Budgets, folder: Path, root: Path) -> dict[str, str]:
     """Every figure the tables can draw, saved under ``folder`` (bags read under ``root``)."""
     folder.mkdir(parents=True, exist_ok=True)
     made = {}
     for key, fig in (("fig4", figures.fig4_figure(t["fig4"])),
-                     ("fig6", figures.fig6_figure(t["fig6"], warmup)),
+                     ("fig6", figures.fig6_figure(t["fig6"], b.fig6_warmup)),
+                     ("fig6_lane", figures.fig6_figure(t["fig6_lane"], b.fig6_lane_warmup)),
                      ("fig5", figures.fig5_figure(t["fig5"], t["fig5_summary"])),
                      ("fig7", figures.fig7_figure(t["fig7"], root)),
                      ("table4", figures.table4_figure(t["table4"])),
@@ -126,6 +130,8 @@ def report_groups(study: Study) -> dict[str, list[Path]]:
                "table3": f"table3-{c.driver}-{c.scenario}"}.get(s.section, s.name)
         if s.section == "fig6":
             key = f"fig6-{c.driver}"
+        elif s.section == "fig6_lane":
+            key = f"fig6-{c.driver}-{c.scenario}"
         groups.setdefault(key, []).append(study.folder(s))
     return groups
 
@@ -149,8 +155,7 @@ def write_results(study: Study, reports: bool = True, out: str | Path | None = N
     (out / "results.json").write_text(json.dumps(
         {"manifest": {k: v for k, v in study.manifest().items() if k != "specs"}, **t},
         indent=1, default=str))
-    b = Budgets(study.meta["scale"])
-    figs = _figures(t, b.fig6_warmup, out / "figures", study.out)
+    figs = _figures(t, Budgets(study.meta["scale"]), out / "figures", study.out)
     links = _reports(study, out / "reports") if reports else {}
     page = out / "results.md"
     page.write_text(render(study, t, figs, links))
@@ -201,6 +206,14 @@ def _blocks(t: dict, fig, town: str) -> dict[str, list[str]]:
                      ("budget", "budget"),
                      ("unique_final", "unique successes per run"), ("unique_mean", "mean"),
                      ("first_success", "first success per run"), ("left_out", "runs left out")])],
+        "fig6_lane": [f"## Fig. 6 on the lane-follow scenarios ({town}, default regions, "
+                      "two_lines, abs_steer_diff)", fig("fig6_lane"),
+                      md_table(t["fig6_lane_summary"], [
+                          ("scenario", "scenario"), ("optimizer", "optimizer"),
+                          ("seeds", "seeds"), ("budget", "budget"),
+                          ("unique_final", "unique successes per run"),
+                          ("unique_mean", "mean"), ("first_success", "first success per run"),
+                          ("left_out", "runs left out")])],
         "table4": ["## Table IV: hijacks", fig("table4"),
                    md_table([{**r, "ours": _pct(r, "success")} for r in t["table4"]],
                             [("hijack", "configuration"), ("scenario", "scenario"), ("n", "n"),

@@ -264,6 +264,12 @@ def fig6_curves(data: dict[str, Loaded]) -> list[dict]:
     return search_curves(_section(data, "fig6"))
 
 
+def fig6_lane_curves(data: dict[str, Loaded]) -> list[dict]:
+    """The same per lane-follow scenario (fig6_lane), the scenario put first."""
+    return [row for d in _section(data, "fig6_lane")
+            for row in search_curves([d], scenario=d.spec.config.scenario)]
+
+
 def optimizer_row(opt: str, every: list[Loaded]) -> dict:
     """One optimizer's runs: final unique successes (each run, mean), the pooled rate of new
     distinct successful canvases per episode, the first success per run (and its median and
@@ -307,12 +313,20 @@ def _median(values: list[float]) -> float:
     return v[m] if len(v) % 2 else (v[m - 1] + v[m]) / 2
 
 
-def fig6_summary(data: dict[str, Loaded]) -> list[dict]:
-    """One optimizer_row per optimizer of Fig. 6."""
+def fig6_summary(data: dict[str, Loaded], section: str = "fig6") -> list[dict]:
+    """One optimizer_row per optimizer of ``section``, its cells pooled."""
     by_opt: dict[str, list[Loaded]] = {}
-    for d in _section(data, "fig6"):
+    for d in _section(data, section):
         by_opt.setdefault(d.spec.tag, []).append(d)
     return [optimizer_row(opt, every) for opt, every in by_opt.items()]
+
+
+def fig6_lane_summary(data: dict[str, Loaded]) -> list[dict]:
+    """One optimizer_row per lane-follow scenario and optimizer (fig6_lane)."""
+    by: dict[tuple[str, str], list[Loaded]] = {}
+    for d in _section(data, "fig6_lane"):
+        by.setdefault((d.spec.config.scenario, d.spec.tag), []).append(d)
+    return [{"scenario": sc, **optimizer_row(opt, every)} for (sc, opt), every in by.items()]
 
 
 def table4(data: dict[str, Loaded], paper: dict[str, float]) -> list[dict]:

@@ -48,3 +48,17 @@ def test_a_worker_is_started_with_the_studys_towns():
     cmd = cli_study._worker_command(args, "cil")
     assert cmd[cmd.index("--towns") + 1] == "town01,town02"
     assert args.towns == ("town01", "town02")
+
+
+def test_fig6_lane_runs_the_papers_three_panels_three_optimizers_three_seeds_100_each():
+    specs = paper_plan(1.0, ("cil",), ("fig6_lane",), ("town02", "town01"))
+    runs = {(s.config.scenario, s.config.optimizer, s.config.seed) for s in specs}
+    assert runs == {(sc, o, k) for sc in ("left_turn", "straight", "right_turn")
+                    for o in ("grid", "random", "bo") for k in (1, 2, 3)}
+    assert len(specs) == len(runs) == 27
+    assert {(s.config.budget, s.config.warmup, s.config.objective, s.config.town)
+            for s in specs} == {(100, 40, "abs_steer_diff", "town02")}
+    # a grid the budget cannot walk whole is shuffled by the seed: the seeds are three runs
+    assert {s.config.grid_resolution for s in specs} == {4}
+    # named only: the default study is the one its manifests were written for
+    assert not [s for s in paper_plan(0.2, ("cil",)) if s.section == "fig6_lane"]

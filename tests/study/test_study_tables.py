@@ -454,3 +454,24 @@ def test_spearman_interval_is_nan_on_constant_input_and_brackets_rho():
     assert all(math.isnan(v) for v in spearman_interval([1, 2, 3, 4], [0, 0, 0, 0]))
     rho, lo, hi = spearman_interval([1, 2, 3, 4, 5, 6], [2, 1, 4, 3, 6, 5])
     assert lo < rho < hi and rho == pytest.approx(0.8286, abs=1e-4)
+
+
+def test_fig6_lane_curves_panels_and_the_pooled_finding(tmp_path):
+    meta = {"study": "paper", "scale": 0.1, "drivers": ["cil"], "sections": ["fig6_lane"]}
+    lane = Study.open(tmp_path, paper_plan(0.1, ("cil",), ("fig6_lane",)), meta)
+    fill(lane, "fig6-cil-right_turn-bo-s1", [([1, 2, 3, 4], "offroad"), ([5, 6, 7, 8], "offroad")])
+    fill(lane, "fig6-cil-right_turn-random-s1", [([1, 1, 1, 1], "safe"), ([2, 2, 2, 2], "safe")])
+    fill(lane, "fig6-cil-left_turn-grid-s1", [([9, 9, 9, 9], "collision")])
+    t = collect(lane)
+    assert {(r["scenario"], r["optimizer"]) for r in t["fig6_lane"]} == {
+        ("right_turn", "bo"), ("right_turn", "random"), ("left_turn", "grid")}
+    by = {(r["scenario"], r["optimizer"]): r for r in t["fig6_lane_summary"]}
+    assert by[("right_turn", "bo")]["unique_final"].split()[0] == "2"
+    assert by[("left_turn", "grid")]["cells"] == "town_a/left_turn"
+    pooled = {r["optimizer"]: r for r in t["fig6_lane_pooled"]}
+    assert (pooled["bo"]["unique_k"], pooled["grid"]["unique_k"]) == (2, 1)
+    (f,) = [r for r in t["findings"] if r["finding"].endswith("(lane-follow)")]
+    assert f["verdict"] == "inconclusive" and "fig6_lane.csv" in f["evidence"]
+    page = write_results(lane, reports=False).read_text()
+    assert "## Fig. 6 on the lane-follow scenarios" in page
+    assert (tmp_path / "results" / "figures" / "fig6_lane.png").is_file()
