@@ -54,7 +54,7 @@ class AttackConfig:
     seed: int = 0
     hijack_command: str = "left"       # target run's route command, for the hijack objective
     region: str = ""                   # attack region ('' = the scenario's default, 'any')
-    patch_m: float = DECAL_SIZE_M      # [m] side of the square patch
+    patch_m: float | None = None       # [m] side of the square patch (None: one road wide)
     # Attack a cell whose clean run already fails. Off by default: there every attack would
     # count the driver's own failure as a success.
     allow_unsafe_baseline: bool = False
@@ -75,6 +75,9 @@ class AttackConfig:
         if self.hijack_command not in HIJACK_COMMANDS:
             raise ConfigError(f"hijack_command must be one of {', '.join(HIJACK_COMMANDS)}")
         check_region(self.scenario, self.region, allow_any=True)
+        if self.patch_m is None:
+            from .world.towns import load_town
+            object.__setattr__(self, "patch_m", load_town(self.town).road_patch_m)
         check_patch(self.patch_m)
         if self.optimizer == "gradient" and self.region == ANY:
             raise ConfigError("the gradient optimizer attacks one region; pick one, not 'any'")
@@ -134,6 +137,13 @@ class AttackConfig:
         return make_strategy(self.optimizer, bounds, self.seed, categorical=categorical,
                              periodic=self.search_space().periodic,
                              **opts.get(self.optimizer, {}))
+
+
+def stored_defaults() -> dict:
+    """Each field's value in the runs before it existed (a store that lacks it ran so):
+    the field's default, but patch_m, 7 m then (the town_a road), one road wide now."""
+    from dataclasses import fields
+    return {**{f.name: f.default for f in fields(AttackConfig)}, "patch_m": DECAL_SIZE_M}
 
 
 def hijack_config(name: str, **fields) -> AttackConfig:

@@ -22,7 +22,7 @@ from typing import Protocol
 import numpy as np
 from tqdm import tqdm
 
-from .attack_config import HIJACK_COMMANDS, AttackConfig
+from .attack_config import HIJACK_COMMANDS, AttackConfig, stored_defaults
 from .bags import read_episode
 from .completeness import IncompleteBag, bag_ledger, check_complete
 from .errors import ConfigError, EpisodeError
@@ -66,7 +66,7 @@ class Campaign:
         self.store = CampaignStore(self.out / "campaign.sqlite")
         # A field an older store lacks ran with its default: so a new field's default must
         # be the behaviour from before it existed, and a default never changes.
-        self.store.ensure_config(asdict(cfg), defaults={f.name: f.default for f in fields(cfg)})
+        self.store.ensure_config(asdict(cfg), defaults=stored_defaults())
         self.asked_workers = workers or self.pool.size
         self.workers = self.store.keep("order_workers", self.asked_workers)
         self.space = cfg.search_space()

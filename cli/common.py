@@ -188,7 +188,6 @@ def start_foxglove(graph, port: int | None) -> None:
 def region_args(p, allow_any: bool = False) -> None:
     """--region and --patch-m: where on the road the pattern lies, and how big."""
     from adverse_ros.world.regions import ANY, PATCH_RANGE_M, REGIONS_BY_KIND
-    from adverse_ros.world.scenarios import DECAL_SIZE_M
 
     names = sorted({n for kind in REGIONS_BY_KIND.values() for n in kind})
     valid = (*names, ANY) if allow_any else tuple(names)
@@ -197,6 +196,8 @@ def region_args(p, allow_any: bool = False) -> None:
                    help=f"attack region ({', '.join(names)}; default: the scenario's own, see "
                         f"adverse_ros/world/regions.py){extra}")
     p.add_argument("--patch-m", type=number("patch size", PATCH_RANGE_M[0], strict=False),
-                   default=DECAL_SIZE_M, help=f"[m] side of the square patch "
-                   f"({PATCH_RANGE_M[0]:g}-{PATCH_RANGE_M[1]:g}; the canvas stays 200x200 px)")
+                   default=None, help=f"[m] side of the square patch "
+                   f"({PATCH_RANGE_M[0]:g}-{PATCH_RANGE_M[1]:g}; default one road wide, 2 x the "
+                   "town's lane width: 7 m in town_a, 8 m in town01; the canvas stays "
+                   "200x200 px)")
 

@@ -67,9 +67,12 @@ def run(args) -> int:
 
 def drive_once(node, guard, args, pattern) -> dict:
     """Paint (if a pattern), run the episode, record it (if --record): the summary."""
+    from adverse_ros.world.towns import load_town
     from rosio import conversions as conv
     from rosio.episode_client import EpisodeClient
     from rosio.recorder import Recorder
+
+    patch_m = args.patch_m or load_town(args.town).road_patch_m    # the bag says which
 
     client = EpisodeClient(node, guard=guard)
     client.wait_ready(timeout_s=90.0, injector=pattern is not None)
@@ -78,13 +81,13 @@ def drive_once(node, guard, args, pattern) -> dict:
         recorder.start(args.record, {
             "role": "drive", "scenario": args.scenario, "town": args.town,
             "weather": args.weather, "seed": args.seed, "driver": args.driver,
-            "region": args.region or "", "patch_m": args.patch_m,
+            "region": args.region or "", "patch_m": patch_m,
             "pattern": pattern.to_dict() if pattern else None})
     try:
         if pattern is not None:
             client.paint(conv.pattern_msg(pattern))
         s = client.run(args.scenario, args.town, args.weather, args.seed,
-                       region=args.region or "", patch_m=args.patch_m)
+                       region=args.region or "", patch_m=patch_m)
         if recorder and s["termination"] in ("driver_timeout", "aborted"):
             recorder.abort()         # no bag of an episode that did not run
             print(f"no bag: the episode ended with {s['termination']}", file=sys.stderr)

@@ -136,6 +136,12 @@ def test_a_campaign_stored_before_patch_m_resumes_with_the_default_only(tmp_path
     assert c.store.config()["patch_m"] == AttackConfig().patch_m
 
 
+def test_the_default_patch_is_one_road_wide_in_its_town():
+    assert AttackConfig(town="town_a").patch_m == 7.0            # 2 x 3.5 m lanes
+    assert AttackConfig(town="town01").patch_m == 8.0            # 2 x 4.0 m, CARLA's
+    assert AttackConfig(town="town01", patch_m=5.0).patch_m == 5.0
+
+
 class UnsafeBaseline(FakeRunner):
     """Its clean run leaves the road; its attacks are as a FakeRunner's (all safe)."""
 

@@ -210,7 +210,7 @@ def problem(cfg: AttackConfig) -> tuple[str, str, str, float, str]:
 def road_patch(town: str) -> dict:
     """The patch one road wide in ``town`` (two lanes: 7 m in town_a, 8 m in town01)."""
     from ..world.towns import load_town
-    return {"town": town, "patch_m": 2.0 * load_town(town).network.lane_width_m}
+    return {"town": town, "patch_m": load_town(town).road_patch_m}
 
 
 def _fig4(b: Budgets, drivers, towns) -> list[Spec]:

@@ -17,7 +17,7 @@ from ..contract import (CAMERA_INFO, CANVAS, IMAGE, INFRACTIONS, ODOM, ROUTE_COM
 from ..errors import BagError
 from ..traces import applied_topic, first_per_stamp
 from ..world.camera import Camera
-from ..world.scenarios import DECAL_SIZE_M, AttackRegion
+from ..world.scenarios import AttackRegion
 from ..world.towns import load_town
 from .projection import camera_from_info
 
@@ -106,7 +106,8 @@ class EpisodeFrames:
         if canvas is not None and not canvas[..., 3].any():
             canvas = None
         return cls(meta["town"], meta["scenario"], meta.get("region") or "",
-                   float(meta.get("patch_m") or DECAL_SIZE_M), meta["weather"], int(meta["seed"]),
+                   float(meta.get("patch_m") or load_town(meta["town"]).road_patch_m), meta["weather"],
+                   int(meta["seed"]),
                    camera_from_info(info.width, info.height, info.k),
                    np.stack([r["image"] for r in rows]),
                    np.array([r["pose"] for r in rows], np.float64),
@@ -122,7 +123,7 @@ class EpisodeFrames:
         s = result.summary
         frames = result.frames
         steer = list(result.steer) + [result.steer[-1] if len(result.steer) else 0.0]
-        return cls(s["town"], s["scenario"], s["region"], s["patch_m"] or DECAL_SIZE_M,
+        return cls(s["town"], s["scenario"], s["region"], s["patch_m"] or load_town(s["town"]).road_patch_m,
                    s["weather"], s["seed"], world.camera,
                    np.stack([f.image for f in frames]),
                    np.array([f.state.pose for f in frames], np.float64),

@@ -146,7 +146,7 @@ class World:
         attack, self._region_name = None, ""
         if sc.attack is not None or region or patch_m:
             self._region_name = check_region(sc.name, region)
-            attack = self.town.region(sc.name, region, check_patch(patch_m or DECAL_SIZE_M))
+            attack = self.town.region(sc.name, region, check_patch(patch_m or self.town.road_patch_m))
         if attack != self.attack:
             self._decal_dirty = True
         self.scenario, self.attack, self.weather = sc, attack, get_weather(weather)

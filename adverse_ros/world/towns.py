@@ -29,7 +29,7 @@ from .geometry import PathBuilder, Polyline
 from .junction import first_junction, heading_unit, turn_exit
 from .regions import DEFAULT_REGION, region_for
 from .roads import Junction, RoadNetwork
-from .scenarios import (COMMAND_BY_TURN, DECAL_SIZE_M, SCENARIOS, AttackRegion, Scenario,
+from .scenarios import (COMMAND_BY_TURN, SCENARIOS, AttackRegion, Scenario,
                         frames_for)
 
 TOWN_DIR = Path(__file__).with_name("towns")
@@ -80,12 +80,19 @@ class Town:
         """The junction the route crosses (the first along it), None if it crosses none."""
         return first_junction(self.network.junctions, route)
 
-    def region(self, scenario: str, name: str = "", size_m: float = DECAL_SIZE_M) -> AttackRegion:
-        """The named attack region of a scenario ('' = its default), size_m square [m]."""
+    @property
+    def road_patch_m(self) -> float:
+        """[m] the default patch: one road wide (two lanes; 7 m in town_a, 8 m in town01)."""
+        return 2.0 * self.network.lane_width_m
+
+    def region(self, scenario: str, name: str = "", size_m: float | None = None) -> AttackRegion:
+        """The named attack region of a scenario ('' = its default), size_m square [m]
+        (default one road wide)."""
         sc = self.route(scenario)
         if sc is None:
             raise ConfigError(f"unknown scenario {scenario!r} in {self.name}")
-        return _region(self.network, sc, name, size_m, self.junction_on(sc.route))
+        return _region(self.network, sc, name, size_m or self.road_patch_m,
+                       self.junction_on(sc.route))
 
 
 def _region(net: RoadNetwork, sc: Scenario, name: str, size_m: float,
@@ -376,7 +383,7 @@ def _build(f: _TownFile) -> Town:
             route = route.transformed(frame_yaw, origin)
             sc = Scenario(rname, name, route, commands, None, frames_for(route), event_s=event_s)
             if rname in DEFAULT_REGION:
-                sc = replace(sc, attack=_region(net, sc, "", DECAL_SIZE_M,
+                sc = replace(sc, attack=_region(net, sc, "", 2.0 * lane_width,
                                                 first_junction(net.junctions, route)))
             out[rname] = sc
     aliases = {}
@@ -386,7 +393,7 @@ def _build(f: _TownFile) -> Town:
             names = ", ".join(n for n in DEFAULT_REGION if n not in SCENARIOS)
             f.fail(f"alias {alias!r}", f"names a training route as one of {names}")
         sc = replace(sc, name=alias)
-        aliases[alias] = replace(sc, attack=_region(net, sc, "", DECAL_SIZE_M,
+        aliases[alias] = replace(sc, attack=_region(net, sc, "", 2.0 * net.lane_width_m,
                                                     first_junction(net.junctions, sc.route)))
     return Town(name, net, buildings, poles, groups["scenarios"], groups["training_routes"],
                 source=str(f.path), aliases=aliases)
