@@ -18,7 +18,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import rclpy  # noqa: E402
 
 from adverse_ros.bags import read_episode  # noqa: E402
-from adverse_ros.drivers.registry import BUILTIN  # noqa: E402
+from adverse_ros.drivers.registry import shipped  # noqa: E402
 from adverse_ros.patterns import Pattern, parse_pattern  # noqa: E402
 from adverse_ros.reports.stats import t_interval  # noqa: E402
 from adverse_ros.world.scenarios import SCENARIOS  # noqa: E402
@@ -55,7 +55,7 @@ def scores(driver: str, towns, attack: dict) -> dict:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--drivers", nargs="+", default=list(BUILTIN))
+    ap.add_argument("--drivers", nargs="+", default=list(shipped()))
     ap.add_argument("--towns", nargs="+", default=["town_a", "town_b"])
     a = ap.parse_args()
     meta = read_episode(BEST).metadata

@@ -1,5 +1,5 @@
 """Env steps per second of the driving env, before and after the cheap RL observation path:
-observation "driver" (200 x 88 render, downsampled to 44 x 100 RGB: what the shipped rl
+observation "driver" (200 x 88 render, downsampled to 44 x 100 RGB: what the shipped bc_small
 driver sees) against "gray84" (84 x 84 render, two stacked grey frames: CARLA's RL baseline
 input), each in one process and in two (SB3 SubprocVecEnv, as training runs it).
 

@@ -65,12 +65,13 @@ def rl_forward(actor, bf16: bool):
 
 def networks():
     """name -> {precision: forward}."""
-    rl = RLDriver(num_threads=1).actor
+    small = RLDriver(num_threads=1).actor
     return {
         "cil": {p: learned_forward(CILDriver(num_threads=1, precision=p)) for p in ("fp32", "bf16")},
         "pilotnet": {p: learned_forward(PilotNetDriver(num_threads=1, precision=p))
                      for p in ("fp32", "bf16")},
-        "rl": {"fp32": rl_forward(rl.float(), False), "bf16": rl_forward(rl.float(), True)},
+        "bc_small": {"fp32": rl_forward(small.float(), False),
+                     "bf16": rl_forward(small.float(), True)},
     }
 
 

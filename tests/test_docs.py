@@ -73,6 +73,7 @@ def test_slug_follows_github():
     assert slug("Notes on the design") == "notes-on-the-design"
     assert slug("Recording, replay, reports and Foxglove") == "recording-replay-reports-and-foxglove"
     assert slug("The RL driver (`--driver rl`)") == "the-rl-driver---driver-rl"
+    assert slug("Its net (`--driver bc_small`; `rl` later)") == "its-net---driver-bc_small-rl-later"
     assert slug("list, drive, paint") == "list-drive-paint"
     assert slug("up: a graph for your own ROS 2 tools") == "up-a-graph-for-your-own-ros-2-tools"
 

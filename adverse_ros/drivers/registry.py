@@ -13,11 +13,19 @@ VARIANTS = {
     "cil_corners": ("cil", "cil_corners.pt"),      # trained in town_a and town01 (CARLA's corners)
     "pilotnet_corners": ("pilotnet", "pilotnet_corners.pt"),   # the same data
 }
-BUILTIN = ("expert", "cil", "pilotnet", "rl", *VARIANTS)
+BUILTIN = ("expert", "cil", "pilotnet", "bc_small", "rl", *VARIANTS)
 # Every built-in driver with weights: name -> (architecture, file in weights/).
-WEIGHTS = {"cil": ("cil", "cil.pt"), "pilotnet": ("pilotnet", "pilotnet.pt"), "rl": ("rl", "rl.pt"),
-           **VARIANTS}
+# bc_small: the RL pipeline's network, cloned only; rl: that network once trained on reward
+# (none ships: rl.pt is absent until make train-rl writes a PPO snapshot that beat the clone).
+WEIGHTS = {"cil": ("cil", "cil.pt"), "pilotnet": ("pilotnet", "pilotnet.pt"),
+           "bc_small": ("rl", "bc_small.pt"), "rl": ("rl", "rl.pt"), **VARIANTS}
 EXTERNAL = "external"       # the graph starts no driver; any contract-honouring node answers
+
+
+def shipped() -> tuple[str, ...]:
+    """The built-in drivers that can drive here: no weights needed, or their file present."""
+    from .learned import WEIGHTS_DIR
+    return tuple(d for d in BUILTIN if d not in WEIGHTS or (WEIGHTS_DIR / WEIGHTS[d][1]).is_file())
 
 
 def describe() -> str:
@@ -47,9 +55,9 @@ def make_driver(spec: str) -> Driver:
                                                                   num_threads=1)
         driver.name = spec
         return driver
-    if spec == "rl":
+    if spec in ("bc_small", "rl"):
         from .rl import RLDriver
-        return RLDriver(num_threads=1)
+        return RLDriver(num_threads=1, from_reward=spec == "rl")
     if spec == EXTERNAL:
         raise ConfigError("the external driver is a separate node, not a class")
     module, _, cls = spec.partition(":")

@@ -1,5 +1,7 @@
-"""The reinforcement-learning driver: a small branched CNN policy trained by behaviour cloning
-and then PPO (``adverse_ros.learning.rl``), run here without stable-baselines3.
+"""The RL pipeline's network: a small branched CNN policy trained by behaviour cloning and then
+PPO (``adverse_ros.learning.rl``), run here without stable-baselines3. It ships as
+``bc_small`` (the cloned policy: no PPO snapshot beat it); ``rl`` is only a policy of this
+network that learned from reward.
 
 The policy sees the camera downsampled 2x (44 x 100 x 3, cv2 INTER_AREA: an exact 2 x 2 box
 average of the contract's 88 x 200), the speed [m/s] and the route command. Its action is
@@ -28,7 +30,11 @@ RL_IMAGE_H, RL_IMAGE_W = 44, 100          # policy input, half the contract's 88
 N_COMMAND_CODES = 6                       # route codes 0..5 (observation: Discrete(6))
 SPEED_SCALE_MPS = 10.0                    # speed input is speed_mps / 10
 BRANCHES = (LANE_FOLLOW, STRAIGHT, LEFT, RIGHT)   # one head per command; others -> follow
-WEIGHTS_FILE = Path(__file__).resolve().parents[2] / "weights" / "rl.pt"
+# Two names drive this network: bc_small, what ships (the pipeline's cloned start, which no
+# PPO snapshot beat), and rl, only ever weights whose record says they learned from reward.
+WEIGHTS_FILE = Path(__file__).resolve().parents[2] / "weights" / "bc_small.pt"
+REWARD_WEIGHTS_FILE = WEIGHTS_FILE.with_name("rl.pt")
+CLONED = "behaviour cloning"              # the record's stage of a policy never trained on reward
 
 
 def downsample(image: np.ndarray) -> np.ndarray:
@@ -133,13 +139,30 @@ def load_actor(path: str | os.PathLike = WEIGHTS_FILE) -> tuple[RLActor, dict]:
     return actor.eval(), meta
 
 
+def learned_from_reward(meta: dict) -> bool:
+    """Whether a weights record's policy was trained on reward (PPO), not only cloned."""
+    return meta.get("stage", CLONED) != CLONED
+
+
 class RLDriver(Driver):
-    """Camera + speed + command -> control, with the PPO-trained actor (deterministic)."""
+    """Camera + speed + command -> control, with the RL pipeline's actor (deterministic).
+    from_reward: refuse weights that learned from demonstrations only (the ``rl`` name)."""
 
-    name = "rl"
+    name = "bc_small"
 
-    def __init__(self, weights: str | os.PathLike | None = None, num_threads: int | None = None):
-        self.actor, self.meta = load_actor(weights or WEIGHTS_FILE)
+    def __init__(self, weights: str | os.PathLike | None = None, num_threads: int | None = None,
+                 from_reward: bool = False):
+        path = Path(weights or (REWARD_WEIGHTS_FILE if from_reward else WEIGHTS_FILE))
+        if from_reward and not path.is_file():
+            raise WeightsError(f"no policy trained from reward ships ({path} is missing): "
+                               "the behaviour-cloned one drives as bc_small; make train-rl "
+                               "writes one")
+        self.actor, self.meta = load_actor(path)
+        if from_reward and not learned_from_reward(self.meta):
+            raise WeightsError(f"{path} learned from demonstrations only (stage "
+                               f"{self.meta.get('stage', CLONED)!r}): rl drives a policy "
+                               "trained from reward; drive this one as bc_small")
+        self.name = "rl" if from_reward else "bc_small"
         if num_threads is not None:
             torch.set_num_threads(num_threads)
         # The first forward pays torch's one-off set-up; pay it here, before a node subscribes

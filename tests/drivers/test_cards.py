@@ -11,14 +11,15 @@ from adverse_ros.errors import WeightsError
 
 def test_every_shipped_file_has_a_card_read_from_its_own_record():
     got = {c["driver"]: c for c in cards()}
-    assert {"cil", "pilotnet", "rl"} <= set(got)
+    assert {"cil", "pilotnet", "bc_small"} <= set(got)
     for name, c in got.items():
         arch, file = WEIGHTS[name]
         meta = torch.load(WEIGHTS_DIR / file, map_location="cpu", weights_only=True)["meta"]
         assert c["arch"] == arch and c["bytes"] == (WEIGHTS_DIR / file).stat().st_size
         assert c["training"]["frames_per_command"] == meta["frames_per_command"]
         assert not {"town_b", "town02"} & set(c["training"].get("towns", []))   # test towns
-    assert got["rl"]["algorithm"] == torch.load(WEIGHTS_DIR / "rl.pt", weights_only=True)["meta"]["stage"]
+    assert got["bc_small"]["algorithm"] == "behaviour cloning" == torch.load(
+        WEIGHTS_DIR / "bc_small.pt", weights_only=True)["meta"]["stage"]
     assert got["cil"]["algorithm"].startswith("behaviour cloning")
 
 

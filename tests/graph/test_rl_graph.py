@@ -1,4 +1,4 @@
-"""The RL driver in the real graph (drive, also with a driver node that stalls while it
+"""The RL pipeline's network (bc_small, its cloned policy: what ships) in the real graph (drive, also with a driver node that stalls while it
 subscribes) and open loop on the sample bag (redrive)."""
 import json
 import os
@@ -22,9 +22,9 @@ if any(a.endswith("driver_node") for a in sys.argv):
 '''
 
 
-def test_rl_drives_right_turn_in_the_test_town_through_the_graph():
-    s = drive_json("rl", "right_turn", "town_b")
-    assert s["driver"] == "rl"
+def test_bc_small_drives_right_turn_in_the_test_town_through_the_graph():
+    s = drive_json("bc_small", "right_turn", "town_b")
+    assert s["driver"] == "bc_small"
     assert (s["termination"], s["infraction_class"]) == ("goal", "safe")
 
 
@@ -35,19 +35,19 @@ def test_a_driver_node_that_stalls_while_subscribing_still_answers_frame_0(tmp_p
     (tmp_path / "sitecustomize.py").write_text(SLOW_SUBSCRIBER)
     env = {**os.environ, "PYTHONPATH": str(tmp_path)}
     r = subprocess.run([sys.executable, str(REPO / "run_graph.py"), "drive", "--scenario",
-                        "straight", "--driver", "rl", "--driver-timeout", "10", "--json"],
+                        "straight", "--driver", "bc_small", "--driver-timeout", "10", "--json"],
                        cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     s = json.loads(r.stdout.strip().splitlines()[-1])
     assert s["frames"] > 1 and s["termination"] == "goal", s
 
 
-def test_rl_redrives_the_sample_bag(tmp_path):
+def test_bc_small_redrives_the_sample_bag(tmp_path):
     png = tmp_path / "redrive.png"
-    r = run_graph("redrive", str(REPO / "bags" / "sample_baseline.mcap"), "--driver", "rl",
+    r = run_graph("redrive", str(REPO / "bags" / "sample_baseline.mcap"), "--driver", "bc_small",
                   "--out", str(png), timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     line = r.stdout.strip().splitlines()[-1]
-    assert "vs rl: L1" in line and png.stat().st_size > 1000
+    assert "vs bc_small: L1" in line and png.stat().st_size > 1000
     l1 = float(line.split("L1 ")[1].split(",")[0])
     assert 0.0 < l1 < 1e3                        # a different driver, a finite difference

@@ -1,11 +1,13 @@
-"""The shipped RL weights: small, loaded without pickle, and a driver that answers the
-contract's observation with a bounded control that depends on the route command."""
+"""The shipped weights of the RL pipeline's network (bc_small): small, loaded without pickle,
+and a driver that answers the contract's observation with a bounded control that depends on
+the route command; the rl name drives only weights that learned from reward."""
 import numpy as np
 import pytest
 import torch
 
 from adverse_ros.contract import LANE_FOLLOW, LEFT, RIGHT, Observation
 from adverse_ros.drivers.registry import make_driver
+from adverse_ros.drivers import rl
 from adverse_ros.drivers.rl import (WEIGHTS_FILE, RLActor, controls_from_action, downsample,
                                     load_actor)
 from adverse_ros.errors import WeightsError
@@ -22,8 +24,8 @@ def test_weights_are_shipped_small_and_load_weights_only():
 
 
 def test_registry_driver_answers_with_a_bounded_control_that_follows_the_command():
-    d = make_driver("rl")
-    assert d.name == "rl"
+    d = make_driver("bc_small")
+    assert d.name == "bc_small"
     img = np.random.default_rng(0).integers(0, 255, (88, 200, 3), dtype=np.uint8)
     img.flags.writeable = False                     # frames decoded from ROS are read-only
     controls = {c: d.act(Observation(img, 5.0, c)) for c in (LANE_FOLLOW, LEFT, RIGHT)}
@@ -50,3 +52,18 @@ def test_missing_or_foreign_weights_say_what_to_do(tmp_path):
     torch.save({"arch": "cil", "state_dict": {}}, tmp_path / "cil.pt")
     with pytest.raises(WeightsError, match="does not hold 'rl' weights"):
         load_actor(tmp_path / "cil.pt")
+
+
+def test_rl_drives_only_weights_that_learned_from_reward(tmp_path, monkeypatch):
+    path = tmp_path / "rl.pt"
+    monkeypatch.setattr(rl, "REWARD_WEIGHTS_FILE", path)
+    with pytest.raises(WeightsError, match="no policy trained from reward ships.*bc_small"):
+        make_driver("rl")
+    blob = torch.load(WEIGHTS_FILE, map_location="cpu", weights_only=True)
+    torch.save(blob, path)                           # the cloned policy under the rl name
+    with pytest.raises(WeightsError, match="learned from demonstrations only") as info:
+        make_driver("rl")
+    assert "\n" not in str(info.value)
+    blob["meta"]["stage"] = "behaviour cloning + PPO"
+    torch.save(blob, path)
+    assert make_driver("rl").name == "rl"

@@ -1,8 +1,8 @@
 """Deterministic evaluation of RL actors in-process, on the env: return, termination and
 infraction class per cell (town, scenario, weather, start offset).
 
-    python -m adverse_ros.learning.rl.evaluate runs/rl/bc_actor.pt weights/rl.pt
-    python -m adverse_ros.learning.rl.evaluate weights/rl.pt --snapshot-cells
+    python -m adverse_ros.learning.rl.evaluate runs/rl/bc_actor.pt weights/bc_small.pt
+    python -m adverse_ros.learning.rl.evaluate weights/bc_small.pt --snapshot-cells
 
 The first compares actors on every scenario, town and weather from the scenario's own start
 (the graph baseline, bench/baseline.py --driver rl, is the reference table; this one adds the

@@ -151,7 +151,9 @@ def main(argv=None) -> int:
     ap.add_argument("--data", default="data/rl_demos", help="demonstration shards (made if missing)")
     ap.add_argument("--variants", type=int, default=2, help="demonstration episodes per route and weather")
     ap.add_argument("--run", default="runs/rl", help="checkpoints, episode log, budget")
-    ap.add_argument("--out", default="weights/rl.pt")
+    ap.add_argument("--out", default="weights/rl.pt",
+                    help="where the shipped snapshot goes (the rl driver drives it only if it "
+                         "learned from reward: a PPO snapshot)")
     ap.add_argument("--ship", choices=("best", "bc", "last"), default="best",
                     help="snapshot written to --out: the best by the snapshot evaluation (the "
                          "cloned policy on a tie), the cloned one, or PPO's last")
