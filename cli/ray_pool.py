@@ -74,15 +74,10 @@ class RayPool:
         actor = ray.remote(num_cpus=1, max_restarts=0)(EpisodeActor)
         handles = [actor.remote(spec, i) for i in range(n)]
         try:
-            infos = ray.get([h.ready.remote() for h in handles], timeout=READY_TIMEOUT_S)
-        except ray.exceptions.GetTimeoutError:
-            self._shutdown(handles)
-            raise EpisodeError(f"{n} Ray workers not ready within {READY_TIMEOUT_S:.0f} s "
-                               f"(the cluster has {ray.cluster_resources().get('CPU', 0):g} "
-                               f"CPUs; each worker takes 1)") from None
-        except ray.exceptions.RayError as exc:
-            self._shutdown(handles)
-            raise EpisodeError(f"a Ray worker could not start: {first_line(exc)}") from None
+            infos = ready(handles, f"{n} Ray workers")
+        except EpisodeError:
+            ray.shutdown()
+            raise
         for h, (name, pids) in zip(handles, infos):
             self.actors[name], self.pids[name] = h, pids
 
@@ -118,24 +113,44 @@ class RayPool:
 
         ray.kill(self.actors.pop(name))
 
-    def _shutdown(self, idle, busy=()) -> None:
-        """Idle actors stop their graphs in order; busy ones are killed (their nodes follow
-        by the parent-death signal). Then this driver leaves the cluster."""
+    def close(self) -> None:
         import ray
 
-        closing = [h.close.remote() for h in idle]
-        with contextlib.suppress(ray.exceptions.RayError):
-            ray.wait(closing, num_returns=len(closing), timeout=20.0)
-        for h in (*idle, *busy):
-            ray.kill(h)
-        ray.shutdown()
-
-    def close(self) -> None:
         busy = {name for name, _ in self.flight.values()}
-        idle = [h for name, h in self.actors.items() if name not in busy]
-        self._shutdown(idle, [self.actors[name] for name in busy])
+        stop_actors([h for name, h in self.actors.items() if name not in busy],
+                    [self.actors[name] for name in busy])
         self.actors.clear()
         self.flight.clear()
+        ray.shutdown()
+
+
+def ready(handles: list, what: str, timeout_s: float = READY_TIMEOUT_S) -> list:
+    """Each actor's ready() answer; if one is late or fails to start, every one is killed
+    and a one-line EpisodeError says which (``what``: 'the Ray workers', ...)."""
+    import ray
+
+    try:
+        return ray.get([h.ready.remote() for h in handles], timeout=timeout_s)
+    except ray.exceptions.GetTimeoutError:
+        why = (f"{what} not ready within {timeout_s:.0f} s (the cluster has "
+               f"{ray.cluster_resources().get('CPU', 0):g} CPUs; each worker takes 1)")
+    except ray.exceptions.RayError as exc:
+        why = f"a Ray worker could not start: {first_line(exc)}"
+    for h in handles:
+        ray.kill(h)
+    raise EpisodeError(why)
+
+
+def stop_actors(idle: list, busy: list = ()) -> None:
+    """Idle actors stop their graphs in order; busy ones are killed (their nodes follow by
+    the parent-death signal)."""
+    import ray
+
+    closing = [h.close.remote() for h in idle]
+    with contextlib.suppress(ray.exceptions.RayError):
+        ray.wait(closing, num_returns=len(closing), timeout=20.0)
+    for h in (*idle, *busy):
+        ray.kill(h)
 
 
 def first_line(exc: BaseException) -> str:

@@ -20,7 +20,7 @@ import tempfile
 from pathlib import Path
 
 from adverse_ros.errors import ConfigError, EpisodeError
-from cli.ray_pool import first_line, join_cluster
+from cli.ray_pool import first_line, join_cluster, ready, stop_actors
 from cli.workers import READY_TIMEOUT_S
 
 POLL_S = 2.0            # [s] longest wait for a campaign to come back between progress updates
@@ -116,16 +116,7 @@ class _Cluster:
         self.started += 1
         actor = self.ray.remote(num_cpus=1, max_restarts=0)(CampaignActor)
         handle = actor.remote(spec, self.started)
-        try:
-            name, pid = self.ray.get(handle.ready.remote(), timeout=timeout_s)
-        except self.ray.exceptions.GetTimeoutError:
-            self.ray.kill(handle)
-            raise EpisodeError(f"a Ray worker for {driver} was not ready within "
-                               f"{timeout_s:.0f} s (the cluster has {self.cpus} CPUs; each "
-                               f"worker takes 1)") from None
-        except self.ray.exceptions.RayError as exc:
-            self.ray.kill(handle)
-            raise EpisodeError(f"a Ray worker could not start: {first_line(exc)}") from None
+        ((name, pid),) = ready([handle], f"a Ray worker for {driver}", timeout_s)
         self.actors[name] = (driver, handle)
         print(f"worker {name} ready for {driver} (pid {pid})", flush=True)
         return name
@@ -138,13 +129,8 @@ class _Cluster:
         """Idle actors stop their graphs; busy ones are killed (their nodes follow by the
         parent-death signal). Then this process leaves the cluster."""
         busy = self.busy()
-        closing = [h.close.remote() for n, (_, h) in self.actors.items() if n not in busy]
-        try:
-            self.ray.wait(closing, num_returns=len(closing), timeout=20.0)
-        except self.ray.exceptions.RayError:
-            pass
-        for _, handle in self.actors.values():
-            self.ray.kill(handle)
+        stop_actors([h for n, (_, h) in self.actors.items() if n not in busy],
+                    [h for n, (_, h) in self.actors.items() if n in busy])
         self.actors.clear()
         self.flight.clear()
         self.ray.shutdown()
