@@ -11,6 +11,7 @@
 #   make train     train the driver networks
 #   make train-corners  the corner-trained CIL and PilotNet (town_a + town01 demonstrations)
 #   make train-rl  train the RL driver (demos, cloning, PPO; <= 60 min, resumable: RL_ARGS)
+#   make train-rl-reward  the RL driver from reward alone (A2C; resumable: RL_REWARD_ARGS)
 #   make bench     every bench/*.py in turn
 #   make clean     build dirs (keeps .venv)
 
@@ -41,7 +42,7 @@ SUDO           := $(if $(filter 0,$(shell id -u)),,sudo)
 # Inputs of the adverse_msgs build (its persistent build dir excluded).
 MSGS_SRCS := $(shell find msgs_py -path msgs_py/build -prune -o -type f -print 2>/dev/null)
 
-.PHONY: install chromium test run train train-corners train-rl bench clean
+.PHONY: install chromium test run train train-corners train-rl train-rl-reward bench clean
 
 install: $(STAMP_MSGS) $(STAMP_TF2)
 
@@ -89,6 +90,11 @@ train-corners: install
 
 train-rl: install
 	nice -n 10 $(PY) -m adverse_ros.learning.rl $(RL_ARGS)
+
+# CARLA's RL baseline from reward alone (A2C, 9 actions, gray 84x84): one 2M-step budget over
+# resumes, 60 min a run by default (RL_REWARD_ARGS="--minutes 180").
+train-rl-reward: install
+	nice -n 10 $(PY) -m adverse_ros.learning.rl.a2c $(RL_REWARD_ARGS)
 
 bench: install
 	@shopt -s nullglob; for f in bench/*.py; do echo "== $$f"; $(PY) "$$f"; done

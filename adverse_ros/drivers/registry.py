@@ -55,9 +55,15 @@ def make_driver(spec: str) -> Driver:
                                                                   num_threads=1)
         driver.name = spec
         return driver
-    if spec in ("bc_small", "rl"):
+    if spec == "rl":                  # either network, as long as it learned from reward
+        from .a2c import A2CDriver, holds_a2c
+        from .rl import REWARD_WEIGHTS_FILE, RLDriver
+        if holds_a2c(REWARD_WEIGHTS_FILE):
+            return A2CDriver(REWARD_WEIGHTS_FILE, num_threads=1)
+        return RLDriver(num_threads=1, from_reward=True)
+    if spec == "bc_small":
         from .rl import RLDriver
-        return RLDriver(num_threads=1, from_reward=spec == "rl")
+        return RLDriver(num_threads=1)
     if spec == EXTERNAL:
         raise ConfigError("the external driver is a separate node, not a class")
     module, _, cls = spec.partition(":")

@@ -6,7 +6,7 @@
     fast = gymnasium.make("adverse_ros/Driving-v0", observation="gray84")   # EnvConfig fields
 
 Observation (Dict), by EnvConfig.observation:
-  "driver" (default; what the shipped ``rl`` driver was trained on):
+  "driver" (default; what the shipped ``bc_small`` driver was trained on):
     image    44 x 100 x 3 uint8 RGB: the 200 x 88 camera frame downsampled 2x (INTER_AREA),
              exactly as the RL driver downsamples the contract's image
     speed    (1,) float32, forward speed [m/s]
@@ -19,9 +19,12 @@ Observation (Dict), by EnvConfig.observation:
              np.mean; the world renders the camera's own frustum straight at 84 x 84, so the
              200 x 88 frame is never made
     speed, command as above; distance_to_goal (1,) float32 [m] along the route, capped
-Action: Box [-1, 1]^2 = (steer, acceleration); steer > 0 turns right; acceleration is
-throttle and brake combined (> 0 throttle, < 0 brake), as ``controls_from_action`` maps it.
-Reward: ``adverse_ros.envs.reward`` (dense; documented there).
+Action (EnvConfig.actions): "box", Box [-1, 1]^2 = (steer, acceleration); steer > 0 turns
+right; acceleration is throttle and brake combined (> 0 throttle, < 0 brake), as
+``controls_from_action`` maps it; "carla9", Discrete(9): CARLA's baseline's actions
+(``drivers.a2c.CARLA_ACTIONS``).
+Reward (EnvConfig.reward_kind): "dense", ``adverse_ros.envs.reward`` (documented there);
+"carla", CARLA's baseline's (``adverse_ros.envs.carla_reward``).
 Termination: collision, off_route (> 8 m from the route) and goal; the scenario's frame
 limit truncates.
 render(): render_mode "rgb_array" gives the world's camera frame (H x W x 3 uint8 RGB: 88 x
@@ -52,14 +55,16 @@ from ..world.geometry import project
 from ..world.simulator import Frame, World, WorldConfig
 from ..world.towns import load_town
 from ..world.weather import WEATHERS
+from ..drivers.a2c import CARLA_ACTIONS, GRAY_FRAMES, GRAY_PX, grayscale
+from .carla_reward import Measurements, carla_reward
 from .reward import RewardConfig, step_reward, target_speed_profile
 
 OPTION_KEYS = ("town", "scenario", "weather", "pattern", "start_offset")
 OBSERVATIONS = ("driver", "gray84")
+ACTION_SETS = ("box", "carla9")          # carla9: the baseline's 9 discrete actions
+REWARDS = ("dense", "carla")             # dense: reward.py; carla: carla_reward.py
 RENDER_MODES = (None, "rgb_array")
 MAX_SPEED_MPS = 25.0
-GRAY_PX = 84                   # the baseline's square input
-GRAY_FRAMES = 2                # the baseline's n_images_to_accum
 MAX_DISTANCE_M = 1000.0        # distance_to_goal is capped here (routes are 70 m today)
 
 
@@ -69,6 +74,8 @@ class EnvConfig:
     weathers: tuple[str, ...] = tuple(WEATHERS)
     routes: tuple[str, ...] = ()            # routes sampled; () = every route of the town
     observation: str = "driver"             # one of OBSERVATIONS (module docstring)
+    actions: str = "box"                    # one of ACTION_SETS
+    reward_kind: str = "dense"              # one of REWARDS
     start_lateral_m: float = 0.6            # start offset drawn in [-x, x] [m]
     start_yaw_rad: float = 0.08             # start heading offset drawn in [-x, x] [rad]
     reward: RewardConfig = field(default_factory=RewardConfig)
@@ -86,6 +93,9 @@ class EnvConfig:
         if self.observation not in OBSERVATIONS:
             raise ConfigError(f"env observation={self.observation!r}; valid: "
                               f"{', '.join(OBSERVATIONS)}")
+        for name, valid in (("actions", ACTION_SETS), ("reward_kind", REWARDS)):
+            if getattr(self, name) not in valid:
+                raise ConfigError(f"env {name}={getattr(self, name)!r}; valid: {', '.join(valid)}")
         if not 0.0 <= self.start_lateral_m <= 1.5:
             raise ConfigError(f"env start_lateral_m={self.start_lateral_m} is out of range [0, 1.5]")
         if not 0.0 <= self.start_yaw_rad <= 0.5:
@@ -96,12 +106,6 @@ def route_names(town: str) -> tuple[str, ...]:
     """Every route an episode can follow in a town: its scenarios and training routes."""
     t = load_town(town)
     return tuple(sorted({**t.scenarios, **t.training_routes}))
-
-
-def grayscale(image: np.ndarray) -> np.ndarray:
-    """H x W x 3 uint8 RGB -> H x W uint8: floor of the channel mean, the baseline's grey
-    (np.mean, then stored as uint8)."""
-    return (image.sum(axis=2, dtype=np.uint16) // 3).astype(np.uint8)
 
 
 def _pattern_canvas(pattern) -> np.ndarray | None:
@@ -151,7 +155,8 @@ class DrivingEnv(gymnasium.Env):
             obs["image"] = spaces.Box(0, 255, (RL_IMAGE_H, RL_IMAGE_W, 3), np.uint8)
             self._stack = None
         self.observation_space = spaces.Dict(obs)
-        self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.action_space = (spaces.Discrete(len(CARLA_ACTIONS)) if self.cfg.actions == "carla9"
+                             else spaces.Box(-1.0, 1.0, (2,), np.float32))
         self.world = _make_world(self.cfg)
         self.frame: Frame | None = None
 
@@ -181,7 +186,7 @@ class DrivingEnv(gymnasium.Env):
         self._route = self.world.scenario.route
         self._target = target_speed_profile(self._route, self.cfg.reward)
         self._route_idx = project(self._route, self.frame.state.x, self.frame.state.y)[0]
-        self.episode_return = 0.0
+        self.episode_return, self._damage = 0.0, 0.0
         if self._stack is not None:
             self._stack[:] = grayscale(self.frame.image)   # the baseline's first step: all alike
         return self._observation(), self._info({})
@@ -189,16 +194,23 @@ class DrivingEnv(gymnasium.Env):
     def step(self, action):
         if self.frame is None or self.frame.done:
             raise ConfigError("step() called without a running episode; call reset() first")
+        if self.cfg.actions == "carla9":
+            action = CARLA_ACTIONS[int(np.asarray(action).reshape(()))]
         control = controls_from_action(action)
         prev = self.frame
         self.frame = frame = self.world.step(control)
         st = frame.state
         self._route_idx, lane_offset = project(self._route, st.x, st.y, self._route_idx)
-        impact = frame.infractions.collision_intensity / self.cfg.world.vehicle.mass_kg
-        terms = step_reward(self.cfg.reward, prev.distance_to_goal_m - frame.distance_to_goal_m,
-                            st.speed_mps, float(self._target[self._route_idx]), lane_offset,
-                            frame.infractions, impact, frame.termination,
-                            1.0 / self.cfg.world.control_hz)
+        if self.cfg.reward_kind == "carla":
+            before = self._measurements(prev)
+            self._damage += frame.infractions.collision_intensity
+            terms = carla_reward(before, self._measurements(frame))
+        else:
+            impact = frame.infractions.collision_intensity / self.cfg.world.vehicle.mass_kg
+            terms = step_reward(self.cfg.reward, prev.distance_to_goal_m - frame.distance_to_goal_m,
+                                st.speed_mps, float(self._target[self._route_idx]), lane_offset,
+                                frame.infractions, impact, frame.termination,
+                                1.0 / self.cfg.world.control_hz)
         reward = float(sum(terms.values()))
         self.episode_return += reward
         terminated = frame.termination in ("goal", "collision", "off_route")
@@ -229,6 +241,11 @@ class DrivingEnv(gymnasium.Env):
             obs["distance_to_goal"] = np.array([min(f.distance_to_goal_m, MAX_DISTANCE_M)],
                                                np.float32)
         return obs
+
+    def _measurements(self, f: Frame) -> Measurements:
+        """CARLA's reward inputs at frame f (the episode's collision damage so far)."""
+        return Measurements(f.distance_to_goal_m, f.state.speed_mps, self._damage,
+                            f.infractions.offroad, f.infractions.opposite_lane)
 
     def _info(self, terms: dict, control: Control | None = None) -> dict:
         f, sc = self.frame, self.world.scenario

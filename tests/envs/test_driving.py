@@ -9,7 +9,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from adverse_ros.envs import ENV_ID
-from adverse_ros.envs.driving import DrivingEnv, EnvConfig, grayscale
+from adverse_ros.drivers.a2c import gray84, grayscale
+from adverse_ros.envs.driving import DrivingEnv, EnvConfig
 from adverse_ros.errors import ConfigError
 from adverse_ros.world.towns import TOWN_DIR
 from adverse_ros.patterns import family
@@ -128,9 +129,11 @@ def test_gray84_stacks_the_two_newest_frames_of_an_84px_render():
         assert not np.array_equal(obs["image"][0], obs["image"][1])        # the car moved
         assert obs["distance_to_goal"][0] == pytest.approx(info["distance_to_goal_m"])
         assert gray.observation_space.contains(obs)
-        # the 200 x 88 camera's frustum: close to its frame resized (a square 100-degree
-        # frustum differs by about 28 grey levels here)
-        resized = grayscale(cv2.resize(full.render(), (84, 84), interpolation=cv2.INTER_AREA))
+        # the 200 x 88 camera's frustum: close to its frame resized as the a2c driver resizes
+        # the contract's image (a square 100-degree frustum differs by about 28 grey levels)
+        resized = gray84(full.render())
+        np.testing.assert_array_equal(resized, grayscale(
+            cv2.resize(full.render(), (84, 84), interpolation=cv2.INTER_AREA)))
         assert np.abs(resized.astype(int) - obs["image"][0]).mean() < 12
     finally:
         gray.close()

@@ -152,3 +152,4 @@ def test_a_run_folder_takes_one_training_at_a_time(tmp_path):
     (tmp_path / "lock").write_text("999999999")             # a run that died
     with RunLock(tmp_path):
         assert (tmp_path / "lock").read_text() == str(__import__("os").getpid())
+

@@ -16,7 +16,8 @@ def rolling(values: np.ndarray, window: int) -> np.ndarray:
 
 
 def plot_rewards(episodes: list[dict], path: Path, snapshots: list[dict] = (),
-                 window: int = 30) -> Path:
+                 window: int = 30,
+                 title: str = "RL driver: PPO from the cloned policy (town_a, 3 weathers)") -> Path:
     """Training returns (dots) with a trailing mean, the trailing fraction of episodes ending
     goal + safe, the trailing mean episode length (shorter = faster on the same routes), and,
     given snapshots (rows of snapshots.jsonl, the cloned policy first), their deterministic
@@ -28,17 +29,20 @@ def plot_rewards(episodes: list[dict], path: Path, snapshots: list[dict] = (),
     ret = np.array([e["return"] for e in episodes], float)
     clean = np.array([e["termination"] == "goal" and e["infraction_class"] == "safe"
                       for e in episodes], float)
+    goal = np.array([e["termination"] == "goal" for e in episodes], float)
     length = np.array([e["length"] for e in episodes], float)
     n = 4 if snapshots else 3
     fig, axes = plt.subplots(n, 1, figsize=(7, 2.7 * n), sharex=True)
     ax1, ax2, ax3 = axes[:3]
     ax1.plot(steps, ret, ".", alpha=0.3, label="episode return (stochastic policy)")
     ax1.plot(steps, rolling(ret, window), "-", label=f"mean of last {window}")
-    ax1.set(ylabel="return", title="RL driver: PPO from the cloned policy (town_a, 3 weathers)")
+    ax1.set(ylabel="return", title=title)
     ax1.legend()
     ax1.grid(alpha=0.3)
-    ax2.plot(steps, rolling(clean, window), "-", color="tab:green")
-    ax2.set(ylabel=f"goal + safe (last {window})", ylim=(-0.02, 1.02))
+    ax2.plot(steps, rolling(goal, window), "-", color="tab:blue", label="goal")
+    ax2.plot(steps, rolling(clean, window), "-", color="tab:green", label="goal + safe")
+    ax2.set(ylabel=f"share of last {window}", ylim=(-0.02, 1.02))
+    ax2.legend(fontsize=8)
     ax2.grid(alpha=0.3)
     ax3.plot(steps, rolling(length, window), "-", color="tab:purple")
     ax3.set(ylabel=f"frames / episode (last {window})")

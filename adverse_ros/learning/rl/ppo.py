@@ -62,17 +62,8 @@ class EpisodeLog(BaseCallback):
             p.requires_grad_(not frozen)
 
     def _on_step(self) -> bool:
-        with self.path.open("a") as fh:
-            for info, done in zip(self.locals["infos"], self.locals["dones"]):
-                if not done or "episode" not in info:
-                    continue
-                s = info.get("summary", {})
-                row = {"timesteps": self.num_timesteps, "return": float(info["episode"]["r"]),
-                       "length": int(info["episode"]["l"]), "termination": s.get("termination"),
-                       "infraction_class": s.get("infraction_class"), "scenario": s.get("scenario"),
-                       "weather": s.get("weather")}
-                fh.write(json.dumps(row) + "\n")
-                self.recent = (self.recent + [row["return"]])[-20:]
+        for row in log_episodes(self.path, self.locals, self.num_timesteps):
+            self.recent = (self.recent + [row["return"]])[-20:]
         self.bar.n = min(time.monotonic() - self.t0, self.bar.total)
         self.bar.set_postfix_str(f"steps {self.num_timesteps}"
                                  + (f" return(20) {sum(self.recent) / len(self.recent):.1f}"
@@ -83,6 +74,24 @@ class EpisodeLog(BaseCallback):
 
     def _on_training_end(self) -> None:
         self.bar.close()
+
+
+def log_episodes(path: Path, step_locals: dict, timesteps: int) -> list[dict]:
+    """Append one JSON line per episode that ended in this vectorised step (timesteps,
+    return, length, termination, class, scenario, weather); the rows."""
+    rows = []
+    for info, done in zip(step_locals["infos"], step_locals["dones"]):
+        if not done or "episode" not in info:
+            continue
+        s = info.get("summary", {})
+        rows.append({"timesteps": timesteps, "return": float(info["episode"]["r"]),
+                     "length": int(info["episode"]["l"]), "termination": s.get("termination"),
+                     "infraction_class": s.get("infraction_class"),
+                     "scenario": s.get("scenario"), "weather": s.get("weather")})
+    if rows:
+        with path.open("a") as fh:
+            fh.writelines(json.dumps(r) + "\n" for r in rows)
+    return rows
 
 
 class ThreadsPerPhase(BaseCallback):
@@ -107,20 +116,22 @@ class ThreadsPerPhase(BaseCallback):
 
 
 class Checkpoint(BaseCallback):
-    """Saves the model (atomically) after every rollout's update, i.e. at the start of the
-    next rollout, and once more when training stops."""
+    """Saves the model (atomically) after a rollout's update, i.e. at the start of the next
+    rollout, once ``every_steps`` env steps have passed since the last save (0: after every
+    update), and once more when training stops."""
 
-    def __init__(self, path: Path):
+    def __init__(self, path: Path, every_steps: int = 0):
         super().__init__()
-        self.path = path
+        self.path, self.every, self.saved_at = path, every_steps, None
 
     def save(self) -> None:
-        tmp = self.path.with_name(self.path.stem + ".tmp.zip")
-        self.model.save(tmp)
-        os.replace(tmp, self.path)
+        save_atomic(self.model, self.path)
+        self.saved_at = self.model.num_timesteps
 
     def _on_rollout_start(self) -> None:
-        if self.model.num_timesteps > 0:
+        if self.saved_at is None:
+            self.saved_at = self.model.num_timesteps
+        elif self.model.num_timesteps - self.saved_at >= max(self.every, 1):
             self.save()
 
     def _on_step(self) -> bool:
@@ -128,6 +139,13 @@ class Checkpoint(BaseCallback):
 
     def _on_training_end(self) -> None:
         self.save()
+
+
+def save_atomic(model, path: Path) -> None:
+    """model.save to ``path`` by a rename, so an interrupted save leaves the old file."""
+    tmp = path.with_name(path.stem + ".tmp.zip")
+    model.save(tmp)
+    os.replace(tmp, path)
 
 
 def trim_log(path: Path, timesteps: int) -> None:

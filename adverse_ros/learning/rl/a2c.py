@@ -1,0 +1,200 @@
+"""CARLA's RL baseline learned from reward alone: A2C, the synchronous form of the paper's A3C
+(stable-baselines3), on the env's gray84 observation (the two newest 84 x 84 grey frames,
+speed, route command, distance to goal), the baseline's 9 discrete actions and its reward
+(``adverse_ros.envs.carla_reward``), from scratch, in the training town's routes and weathers.
+
+    python -m adverse_ros.learning.rl.a2c --steps 2000000 --minutes 60     (make train-rl-reward)
+
+One step budget across runs: the checkpoint holds the env steps done, and a run in the same
+--run folder continues it until --steps, this run's --minutes, or Ctrl-C (the checkpoint is
+saved every --checkpoint-every steps and on the way out). On every exit the episode log, the
+learning curve (return and goal rate against env steps), result.json and the driver's
+weights file (run/rl_a2c.pt: copy it to weights/rl.pt and ``--driver rl`` drives it) are
+rewritten.
+
+The paper's agent (Dosovitskiy et al. 2017): A3C, 10 actors, 10 million steps, learning rate
+7e-4. Here: ``--envs`` actors (one process each), the same learning rate, SB3's A2C defaults
+otherwise (RMSprop, 5-step rollouts, gamma 0.99) and entropy 0.01 as A3C's.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from gymnasium import spaces
+from stable_baselines3 import A2C
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from tqdm import tqdm
+
+from ...drivers.a2c import A2CAgent, GrayEncoder
+from ...drivers.models import save_weights
+from ...envs.carla_reward import REWARD_VERSION
+from ...envs.driving import EnvConfig
+from ...errors import AdverseError, ConfigError
+from .curves import plot_rewards
+from .ppo import Checkpoint, log_episodes, make_vec_env, save_atomic, trim_log
+
+AGENT_PREFIXES = {"features_extractor.encoder.": "encoder.", "action_net.": "action_net."}
+
+
+@dataclass(frozen=True)
+class A2CConfig:
+    learning_rate: float = 7e-4         # the paper's
+    n_steps: int = 5                    # per env per update (A3C's t_max)
+    gamma: float = 0.99
+    ent_coef: float = 0.01              # A3C's entropy bonus
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+
+    def __post_init__(self):
+        checks = {"learning_rate": (1e-6, 1e-2), "n_steps": (1, 1024), "gamma": (0.5, 1.0),
+                  "ent_coef": (0.0, 1.0), "vf_coef": (0.0, 10.0), "max_grad_norm": (0.01, 100.0)}
+        for name, (lo, hi) in checks.items():
+            if not lo <= getattr(self, name) <= hi:
+                raise ConfigError(f"a2c {name}={getattr(self, name)} is out of range [{lo}, {hi}]")
+
+
+def env_config(town: str = "town_a") -> EnvConfig:
+    """The env the agent learns in: gray84, the 9 actions, CARLA's reward."""
+    return EnvConfig(town=town, observation="gray84", actions="carla9", reward_kind="carla")
+
+
+class GrayFeatures(BaseFeaturesExtractor):
+    """SB3's view of the driver's encoder (drivers/a2c.py): the frames (scaled to [0, 1] by
+    SB3), speed and one-hot command; the env's distance_to_goal is not read (no driver gets
+    it through the contract)."""
+
+    def __init__(self, observation_space: spaces.Dict, features_dim: int = 512):
+        super().__init__(observation_space, features_dim)
+        self.encoder = GrayEncoder(features_dim)
+
+    def forward(self, obs: dict) -> torch.Tensor:
+        return self.encoder(obs["image"], obs["speed"], obs["command"])
+
+
+def export_agent(model: A2C, path: Path, meta: dict) -> Path:
+    """The acting half of the policy as an a2c weights file (float16, weights_only)."""
+    agent = A2CAgent(model.policy.features_extractor.encoder.features_dim)
+    agent.load_state_dict({new + k[len(old):]: v for k, v in model.policy.state_dict().items()
+                           for old, new in AGENT_PREFIXES.items() if k.startswith(old)})
+    return save_weights(agent, path, {**meta, "features_dim": agent.encoder.features_dim})
+
+
+def make_a2c(env, cfg: A2CConfig, seed: int = 0) -> A2C:
+    return A2C("MultiInputPolicy", env, **cfg.__dict__, seed=seed, device="cpu", verbose=0,
+               policy_kwargs=dict(features_extractor_class=GrayFeatures, net_arch=[]))
+
+
+class StepBudget(BaseCallback):
+    """A progress bar over the whole step budget (resumed runs start part-way), the episode
+    log, and a stop at the budget or the wall-clock deadline."""
+
+    def __init__(self, log: Path, budget: int, deadline: float):
+        super().__init__()
+        self.log, self.budget, self.deadline = log, budget, deadline
+        self.recent: list[dict] = []
+
+    def _on_training_start(self) -> None:
+        self.bar = tqdm(total=self.budget, initial=self.num_timesteps, desc="a2c", unit="step",
+                        file=sys.stderr, dynamic_ncols=True)
+
+    def _on_step(self) -> bool:
+        self.recent = (self.recent + log_episodes(self.log, self.locals, self.num_timesteps))[-30:]
+        self.bar.n = min(self.num_timesteps, self.budget)
+        if self.recent:
+            goal = sum(r["termination"] == "goal" for r in self.recent) / len(self.recent)
+            ret = sum(r["return"] for r in self.recent) / len(self.recent)
+            self.bar.set_postfix_str(f"return(30) {ret:.1f} goal(30) {goal:.2f}", refresh=False)
+        self.bar.refresh()
+        return self.num_timesteps < self.budget and time.monotonic() < self.deadline
+
+    def _on_training_end(self) -> None:
+        self.bar.close()
+
+
+def train(run_dir: Path, steps: int, minutes: float, n_envs: int = 2, seed: int = 0,
+          town: str = "town_a", checkpoint_every: int = 5000, cfg: A2CConfig = A2CConfig(),
+          docs: Path | None = None) -> dict:
+    """Train (or continue) the agent in ``run_dir`` up to ``steps`` env steps in all; the
+    result (steps done, episodes, minutes) also lands in run_dir/result.json."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    ckpt, log = run_dir / "a2c.zip", run_dir / "episodes.jsonl"
+    t0, interrupted = time.monotonic(), False
+    env = make_vec_env(n_envs, seed, env_config(town))
+    try:
+        if ckpt.exists():
+            model = A2C.load(ckpt, env=env, device="cpu", **cfg.__dict__)
+        else:
+            model = make_a2c(env, cfg, seed)
+        trim_log(log, model.num_timesteps)
+        left = steps - model.num_timesteps
+        if left > 0:
+            callbacks = CallbackList([StepBudget(log, steps, t0 + 60.0 * minutes),
+                                      Checkpoint(ckpt, checkpoint_every)])
+            try:
+                model.learn(total_timesteps=left, callback=callbacks, reset_num_timesteps=False)
+            except KeyboardInterrupt:
+                interrupted = True
+            save_atomic(model, ckpt)
+    finally:
+        env.close()
+    episodes = [json.loads(ln) for ln in log.read_text().splitlines() if ln.strip()] \
+        if log.exists() else []
+    result = {"stage": "A2C from reward, from scratch", "reward": REWARD_VERSION,
+              "observation": "gray84", "actions": "carla9", "towns": [town],
+              "env_steps": int(model.num_timesteps), "budget_steps": steps,
+              "episodes": len(episodes), "this_run_minutes": (time.monotonic() - t0) / 60.0,
+              "config": cfg.__dict__}
+    (run_dir / "result.json").write_text(json.dumps(result, indent=1))
+    export_agent(model, run_dir / "rl_a2c.pt", result)
+    if docs is not None and episodes:
+        plot_rewards(episodes, docs / "rl_a2c_reward.png",
+                     title=f"A2C from reward (CARLA's reward, 9 actions, gray 84x84; {town})")
+    if interrupted:
+        raise KeyboardInterrupt
+    return result
+
+
+def _sigterm_as_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m adverse_ros.learning.rl.a2c",
+                                 description="Train CARLA's RL baseline from reward (A2C).")
+    ap.add_argument("--run", default="runs/rl_a2c", help="checkpoint, episode log, result")
+    ap.add_argument("--steps", type=int, default=2_000_000, help="env steps in all, over resumes")
+    ap.add_argument("--minutes", type=float, default=60.0, help="wall clock of this run")
+    ap.add_argument("--envs", type=int, default=2, help="env processes (A3C's actors)")
+    ap.add_argument("--town", default="town_a")
+    ap.add_argument("--checkpoint-every", type=int, default=5000)
+    ap.add_argument("--docs", default="docs/training", help="where the curve goes")
+    ap.add_argument("--seed", type=int, default=0)
+    a = ap.parse_args(argv)
+    for name, lo in (("steps", 1), ("minutes", 0.1), ("envs", 1), ("checkpoint_every", 1)):
+        if getattr(a, name) < lo:
+            ap.error(f"--{name.replace('_', '-')}={getattr(a, name)} must be >= {lo}")
+    signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
+    try:
+        r = train(Path(a.run), a.steps, a.minutes, a.envs, a.seed, a.town, a.checkpoint_every,
+                  docs=Path(a.docs))
+    except KeyboardInterrupt:
+        print("interrupted: the checkpoint is saved; run again to continue", file=sys.stderr)
+        return 130
+    except AdverseError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"{r['env_steps']} of {r['budget_steps']} env steps, {r['episodes']} episodes; "
+          f"run again to continue" if r["env_steps"] < r["budget_steps"] else "budget done")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,84 @@
+"""The reward-trained agent (learning/rl/a2c.py): one step budget across runs, and the driver
+its weights file makes acts as the trained policy does on the env's own frames."""
+import numpy as np
+import pytest
+import torch
+
+from adverse_ros.contract import Observation
+from adverse_ros.drivers import rl
+from adverse_ros.drivers.a2c import CARLA_ACTIONS, A2CDriver
+from adverse_ros.drivers.registry import make_driver
+from adverse_ros.drivers.rl import controls_from_action
+from adverse_ros.envs.driving import DrivingEnv
+from adverse_ros.errors import ConfigError
+
+STRAIGHT = {"scenario": "straight", "weather": "clear_noon"}
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    """A run of 30 steps, then resumed to the same budget and to 60."""
+    from adverse_ros.learning.rl import a2c
+
+    run, docs = tmp_path_factory.mktemp("a2c"), tmp_path_factory.mktemp("docs")
+    results = [a2c.train(run, steps=s, minutes=5, n_envs=1, checkpoint_every=10, docs=docs)
+               for s in (30, 30, 60)]
+    return run, results
+
+
+def test_a_run_keeps_one_step_budget_across_resumes(run):
+    folder, (first, again, more) = run
+    assert 30 <= first["env_steps"] < 35 and (folder / "a2c.zip").is_file()
+    assert again["env_steps"] == first["env_steps"]           # budget spent: nothing more
+    assert 60 <= more["env_steps"] < 65
+    assert (more["reward"], more["actions"], more["observation"]) == ("carla-2017", "carla9",
+                                                                      "gray84")
+    with pytest.raises(ConfigError, match="a2c n_steps=0"):
+        __import__("adverse_ros.learning.rl.a2c", fromlist=["A2CConfig"]).A2CConfig(n_steps=0)
+
+
+def test_the_exported_driver_acts_as_the_policy_on_the_envs_frames(run):
+    from stable_baselines3 import A2C
+
+    from adverse_ros.learning.rl.a2c import env_config
+
+    folder, _ = run
+    model = A2C.load(folder / "a2c.zip", device="cpu")
+    driver = A2CDriver(folder / "rl_a2c.pt")
+    assert driver.meta["env_steps"] >= 60 and driver.meta["stage"].startswith("A2C from reward")
+    env = DrivingEnv(env_config(), render_mode="rgb_array")
+    try:
+        obs, _ = env.reset(seed=2, options=STRAIGHT)
+        driver.reset()
+        decided = 0
+        for _ in range(12):
+            tensors, _ = model.policy.obs_to_tensor(obs)
+            with torch.no_grad():
+                logits = model.policy.get_distribution(tensors).distribution.logits[0]
+                ours = driver.agent(torch.from_numpy(obs["image"][None]).float() / 255.0,
+                                    torch.tensor([[float(obs["speed"][0])]]),
+                                    torch.nn.functional.one_hot(torch.tensor([obs["command"]]),
+                                                                6).float())[0]
+            np.testing.assert_allclose(ours - ours.mean(), logits - logits.mean(), atol=2e-2)
+            control = driver.act(Observation(env.render(), float(obs["speed"][0]),
+                                             int(obs["command"])))
+            top2 = torch.topk(logits, 2).values
+            if top2[0] - top2[1] > 0.05:                       # float16 weights: no near-ties
+                assert control == controls_from_action(CARLA_ACTIONS[int(logits.argmax())])
+                decided += 1
+            obs, *_ = env.step(int(logits.argmax()))
+        assert decided > 0
+    finally:
+        env.close()
+
+
+def test_rl_drives_an_a2c_file_and_says_when_none_ships(run, tmp_path, monkeypatch):
+    folder, _ = run
+    monkeypatch.setattr(rl, "REWARD_WEIGHTS_FILE", tmp_path / "rl.pt")
+    with pytest.raises(Exception, match="no policy trained from reward ships"):
+        make_driver("rl")
+    (tmp_path / "rl.pt").write_bytes((folder / "rl_a2c.pt").read_bytes())
+    d = make_driver("rl")
+    assert isinstance(d, A2CDriver) and d.name == "rl"
+    c = d.act(Observation(np.zeros((88, 200, 3), np.uint8), 0.0, 2))   # the contract's frame
+    assert (c.steer, c.throttle - c.brake) in CARLA_ACTIONS
