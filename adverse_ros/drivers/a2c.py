@@ -23,9 +23,8 @@ import torch
 from torch import nn
 
 from ..contract import Control, Observation
-from ..errors import WeightsError
 from .base import Driver
-from .models import check_state_dict
+from .models import load_state, read_weights
 from .rl import N_COMMAND_CODES, SPEED_SCALE_MPS, controls_from_action
 
 ARCH = "a2c"
@@ -85,20 +84,8 @@ class A2CAgent(nn.Module):
 
 
 def load_agent(path: str | os.PathLike) -> tuple[A2CAgent, dict]:
-    path = Path(path)
-    if not path.is_file():
-        raise WeightsError(f"weights file not found: {path}; make train-rl-reward trains one")
-    try:
-        blob = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:
-        raise WeightsError(f"corrupt weights file {path}: {type(exc).__name__}") from exc
-    if not isinstance(blob, dict) or blob.get("arch") != ARCH:
-        raise WeightsError(f"{path} does not hold {ARCH!r} weights")
-    meta = dict(blob.get("meta") or {})
-    agent = A2CAgent(int(meta.get("features_dim", 512)))
-    check_state_dict(agent, blob["state_dict"], path)
-    agent.load_state_dict({k: v.float() for k, v in blob["state_dict"].items()})
-    return agent.eval(), meta
+    state, meta = read_weights(path, ARCH, "make train-rl-reward trains one")
+    return load_state(A2CAgent(int(meta.get("features_dim", 512))), state, Path(path)), meta
 
 
 def holds_a2c(path: Path) -> bool:

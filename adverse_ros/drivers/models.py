@@ -217,10 +217,17 @@ def check_state_dict(model: nn.Module, state: dict, path: Path) -> None:
 
 def load_weights(name: str, path: str | os.PathLike, **model_kwargs) -> tuple[nn.Module, dict]:
     """Load a weight file for network ``name``; returns (model in eval mode, meta)."""
+    state, meta = read_weights(path, name, "run `make train` to produce it")
+    model = build_model(name, **model_kwargs)
+    return load_state(model, state, Path(path)), meta
+
+
+def read_weights(path: str | os.PathLike, arch: str, hint: str) -> tuple[dict, dict]:
+    """(state_dict, meta) of a weight file of network ``arch``; WeightsError in one line if
+    it is missing (with ``hint``: how to make one), corrupt or another network's."""
     path = Path(path)
     if not path.is_file():
-        raise WeightsError(f"weights file not found: {path}; run `make train` to produce it")
-    model = build_model(name, **model_kwargs)
+        raise WeightsError(f"weights file not found: {path}; {hint}")
     try:
         blob = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # zip, pickle, EOF errors all mean the same to the user
@@ -229,12 +236,15 @@ def load_weights(name: str, path: str | os.PathLike, **model_kwargs) -> tuple[nn
                            ) from exc
     if not isinstance(blob, dict) or not {"arch", "state_dict"} <= set(blob):
         raise WeightsError(f"corrupt weights file {path}: not an adverse_ros weights dict")
-    if blob["arch"] != name:
-        raise WeightsError(f"{path} holds {blob['arch']!r} weights, expected {name!r}")
-    state = blob["state_dict"]
-    if not isinstance(state, dict):
+    if blob["arch"] != arch:
+        raise WeightsError(f"{path} holds {blob['arch']!r} weights, expected {arch!r}")
+    if not isinstance(blob["state_dict"], dict):
         raise WeightsError(f"corrupt weights file {path}: state_dict is not a dict")
+    return blob["state_dict"], dict(blob.get("meta") or {})
+
+
+def load_state(model: nn.Module, state: dict, path: Path) -> nn.Module:
+    """``model`` (float32, eval mode) with a checked state dict of the file at ``path``."""
     check_state_dict(model, state, path)
-    model.load_state_dict(state)
-    model.eval()
-    return model, dict(blob.get("meta") or {})
+    model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in state.items()})
+    return model.eval()

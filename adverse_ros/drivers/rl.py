@@ -24,7 +24,7 @@ from torch import nn
 from ..contract import LANE_FOLLOW, LEFT, RIGHT, STRAIGHT, Control, Observation
 from ..errors import ConfigError, WeightsError
 from .base import Driver
-from .models import check_state_dict
+from .models import load_state, read_weights
 
 RL_IMAGE_H, RL_IMAGE_W = 44, 100          # policy input, half the contract's 88 x 200
 N_COMMAND_CODES = 6                       # route codes 0..5 (observation: Discrete(6))
@@ -123,20 +123,8 @@ def observation_tensors(images: np.ndarray, speeds, commands) -> tuple[torch.Ten
 
 def load_actor(path: str | os.PathLike = WEIGHTS_FILE) -> tuple[RLActor, dict]:
     """Load shipped RL weights (weights_only=True); returns (actor in eval mode, meta)."""
-    path = Path(path)
-    if not path.is_file():
-        raise WeightsError(f"weights file not found: {path}; run `make train-rl` to produce it")
-    try:
-        blob = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:
-        raise WeightsError(f"corrupt weights file {path}: {type(exc).__name__}") from exc
-    if not isinstance(blob, dict) or blob.get("arch") != RLActor.arch:
-        raise WeightsError(f"{path} does not hold {RLActor.arch!r} weights")
-    meta = dict(blob.get("meta") or {})
-    actor = RLActor(int(meta.get("latent_dim", 64)))
-    check_state_dict(actor, blob["state_dict"], path)
-    actor.load_state_dict({k: v.float() for k, v in blob["state_dict"].items()})
-    return actor.eval(), meta
+    state, meta = read_weights(path, RLActor.arch, "run `make train-rl` to produce it")
+    return load_state(RLActor(int(meta.get("latent_dim", 64))), state, Path(path)), meta
 
 
 def learned_from_reward(meta: dict) -> bool:

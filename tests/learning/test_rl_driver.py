@@ -50,7 +50,7 @@ def test_missing_or_foreign_weights_say_what_to_do(tmp_path):
     with pytest.raises(WeightsError, match="make train-rl"):
         load_actor(tmp_path / "none.pt")
     torch.save({"arch": "cil", "state_dict": {}}, tmp_path / "cil.pt")
-    with pytest.raises(WeightsError, match="does not hold 'rl' weights"):
+    with pytest.raises(WeightsError, match="holds 'cil' weights, expected 'rl'"):
         load_actor(tmp_path / "cil.pt")
 
 
