@@ -144,7 +144,7 @@ def test_ppo_config_names_the_bad_field():
 
 
 def test_a_run_folder_takes_one_training_at_a_time(tmp_path):
-    from adverse_ros.learning.rl.train import RunLock
+    from adverse_ros.learning.rl.lock import RunLock
     with RunLock(tmp_path):
         with pytest.raises(ConfigError, match="in use by another training"):
             RunLock(tmp_path).__enter__()

@@ -1,7 +1,8 @@
 """CARLA's RL baseline learned from reward alone: A2C, the synchronous form of the paper's A3C
-(stable-baselines3), on the env's gray84 observation (the two newest 84 x 84 grey frames,
-speed, route command, distance to goal), the baseline's 9 discrete actions and its reward
-(``adverse_ros.envs.carla_reward``), from scratch, in the training town's routes and weathers.
+(stable-baselines3), on the env's gray84 observation (the network reads the two newest 84 x 84
+grey frames, speed and route command: the driver contract's, so it drives through the graph),
+the baseline's 9 discrete actions and its reward (``adverse_ros.envs.carla_reward``), from
+scratch, on every route of the training town (--town) in the three weathers.
 
     python -m adverse_ros.learning.rl.a2c --steps 2000000 --minutes 60     (make train-rl-reward)
 
@@ -39,6 +40,7 @@ from ...envs.carla_reward import REWARD_VERSION
 from ...envs.driving import EnvConfig
 from ...errors import AdverseError, ConfigError
 from .curves import plot_rewards
+from .lock import RunLock
 from .ppo import Checkpoint, log_episodes, make_vec_env, save_atomic, trim_log
 
 AGENT_PREFIXES = {"features_extractor.encoder.": "encoder.", "action_net.": "action_net."}
@@ -125,6 +127,11 @@ def train(run_dir: Path, steps: int, minutes: float, n_envs: int = 2, seed: int 
     """Train (or continue) the agent in ``run_dir`` up to ``steps`` env steps in all; the
     result (steps done, episodes, minutes) also lands in run_dir/result.json."""
     run_dir.mkdir(parents=True, exist_ok=True)
+    with RunLock(run_dir):
+        return _train(run_dir, steps, minutes, n_envs, seed, town, checkpoint_every, cfg, docs)
+
+
+def _train(run_dir, steps, minutes, n_envs, seed, town, checkpoint_every, cfg, docs) -> dict:
     ckpt, log = run_dir / "a2c.zip", run_dir / "episodes.jsonl"
     t0, interrupted = time.monotonic(), False
     env = make_vec_env(n_envs, seed, env_config(town))

@@ -27,6 +27,7 @@ from .cloning import CloningData, clone
 from .curves import plot_rewards
 from .policy import PPOConfig, export_actor, make_ppo, set_exploration
 from .ppo import make_vec_env, resume, train_ppo
+from .lock import RunLock
 from .snapshots import SnapshotBook, SnapshotEvery, best
 
 EXPORT_MARGIN_S = 45.0     # kept free at the end for the export and the plots
@@ -48,29 +49,6 @@ class Budget:
 
     def save(self) -> None:
         self.path.write_text(json.dumps({"elapsed_s": self.elapsed()}))
-
-
-class RunLock:
-    """One training per run folder: two would overwrite each other's checkpoints and log."""
-
-    def __init__(self, run_dir: Path):
-        self.path = run_dir / "lock"
-
-    def __enter__(self):
-        try:
-            fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-        except FileExistsError:
-            pid = int(self.path.read_text().strip() or 0)
-            if pid and Path(f"/proc/{pid}").exists():
-                raise ConfigError(f"{self.path.parent} is in use by another training (pid {pid})") from None
-            self.path.unlink()                           # left by a run that died
-            fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-        os.write(fd, str(os.getpid()).encode())
-        os.close(fd)
-        return self
-
-    def __exit__(self, *exc):
-        self.path.unlink(missing_ok=True)
 
 
 def run(a: argparse.Namespace) -> dict:
