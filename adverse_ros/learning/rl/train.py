@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import signal
 import sys
 import time
@@ -20,7 +19,7 @@ import torch
 
 from ...drivers.models import save_weights
 from ...drivers.rl import load_actor
-from ...errors import AdverseError, ConfigError
+from ...errors import AdverseError
 from .. import demonstrations
 from ..training import plot_losses
 from .cloning import CloningData, clone
