@@ -15,7 +15,8 @@ from .learned import WEIGHTS_DIR
 from .registry import WEIGHTS
 _TRAINING_KEYS = ("n_episodes", "n_train", "n_val", "frames", "val_frames", "frames_per_command",
                   "towns", "weathers", "epochs_run", "best_epoch", "stopped", "seconds",
-                  "samples_per_s", "batch_size", "lr0", "loss", "seed")
+                  "samples_per_s", "batch_size", "lr0", "loss", "seed",
+                  "env_steps", "budget_steps", "reward", "observation", "actions")
 
 
 def card(name: str, weights_dir: Path = WEIGHTS_DIR) -> dict:
@@ -41,7 +42,7 @@ def card(name: str, weights_dir: Path = WEIGHTS_DIR) -> dict:
 
 def _algorithm(meta: dict) -> str:
     """How the weights were learned, from the record (the RL driver's says its stage)."""
-    if "stage" in meta:                       # the RL driver's pipeline (learning/rl)
+    if "stage" in meta:                       # the RL pipelines (learning/rl, learning/rl/a2c)
         return meta["stage"]
     loss = meta.get("loss", "")
     return f"behaviour cloning of the expert ({loss.upper() or 'supervised'} loss)"

@@ -82,3 +82,14 @@ def test_rl_drives_an_a2c_file_and_says_when_none_ships(run, tmp_path, monkeypat
     assert isinstance(d, A2CDriver) and d.name == "rl"
     c = d.act(Observation(np.zeros((88, 200, 3), np.uint8), 0.0, 2))   # the contract's frame
     assert (c.steer, c.throttle - c.brake) in CARLA_ACTIONS
+
+
+def test_its_model_card_names_the_algorithm_env_steps_and_reward(run, tmp_path):
+    from adverse_ros.drivers.cards import card
+
+    folder, (_, _, more) = run
+    (tmp_path / "rl.pt").write_bytes((folder / "rl_a2c.pt").read_bytes())
+    c = card("rl", tmp_path)
+    assert c["arch"] == "a2c" and c["algorithm"] == "A2C from reward, from scratch"
+    assert (c["training"]["env_steps"], c["training"]["reward"]) == (more["env_steps"],
+                                                                     "carla-2017")
