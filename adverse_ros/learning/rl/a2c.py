@@ -126,6 +126,9 @@ def train(run_dir: Path, steps: int, minutes: float, n_envs: int = 2, seed: int 
           docs: Path | None = None) -> dict:
     """Train (or continue) the agent in ``run_dir`` up to ``steps`` env steps in all; the
     result (steps done, episodes, minutes) also lands in run_dir/result.json."""
+    # One learner thread: its batches are n_envs frames, and more threads beside the env
+    # processes made it 5x slower on a loaded 2-core machine (bench/rl_train_speed.py).
+    torch.set_num_threads(1)
     run_dir.mkdir(parents=True, exist_ok=True)
     with RunLock(run_dir):
         return _train(run_dir, steps, minutes, n_envs, seed, town, checkpoint_every, cfg, docs)
