@@ -108,6 +108,7 @@ def fig6_figure(curves: list[dict], warmup: int | None = None):
         _search_panel(ax, [r for r in curves if r.get("scenario") == panel], warmup)
         if panel is not None:
             ax.set_title(panel, fontsize=9)
+    axes[0][0].legend(fontsize=8, loc="upper left")
     axes[0][0].set_ylabel("unique successful attacks")
     fig.suptitle("Fig. 6: unique successful attacks over iterations (mean over seeds, band: "
                  "min-max)", fontsize=9)
@@ -129,10 +130,10 @@ def _search_panel(ax, curves: list[dict], warmup: int | None) -> None:
             ax.fill_between(x, stack.min(0), stack.max(0), color=f"C{k}", alpha=0.2, lw=0)
     if warmup:
         ax.axvline(warmup + 0.5, color="0.3", ls="--", lw=1)
-        ax.text(warmup + 1, ax.get_ylim()[1] * 0.92, "BO warm-up ends", fontsize=7)
+        ax.text(warmup + 1, 0.03, "BO warm-up ends", fontsize=7,
+                transform=ax.get_xaxis_transform())
     ax.set_xlabel("attack episode")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="upper left")
 
 
 def table4_figure(rows: list[dict]):

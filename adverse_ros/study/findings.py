@@ -218,9 +218,10 @@ def objective_strength(t3: list[dict], driver: str) -> dict:
                     f"{o} {x}" for o, x in every.items()), cov)
 
 
-def optimizer_ranking(f6: list[dict], section: str = "fig6") -> dict:
+def optimizer_ranking(f6: list[dict], section: str = "fig6", per_cell: list[dict] = ()) -> dict:
     """BO against random and grid on the rows of one Fig. 6 section (fig6_lane: the three
-    lane-follow scenarios, pooled)."""
+    lane-follow scenarios, pooled; ``per_cell``, its rows per scenario, says in which cells
+    any optimizer succeeded)."""
     name = "BO beats grid and random" + (" (lane-follow)" if section == "fig6_lane" else "")
     by = {r["optimizer"]: r for r in f6}
     if not {"bo", "random", "grid"} <= by.keys():
@@ -240,7 +241,17 @@ def optimizer_ranking(f6: list[dict], section: str = "fig6") -> dict:
                     f"{o} {by[o]['first_success']}" for o in ("bo", "random", "grid")),
                 covers(len(where), sum(k for k, _ in u.values()),
                        left=sum(by[o]["runs_left_out"] for o in ("bo", "random", "grid")))
-                + f": {' '.join(where)} (the paper: 3 scenarios)")
+                + f": {' '.join(where)} (the paper: 3 scenarios)" + _where_found(per_cell))
+
+
+def _where_found(per_cell: list[dict]) -> str:
+    if not per_cell:
+        return ""
+    hit = sorted({r["cells"] for r in per_cell if r["unique_k"]})
+    ran = sorted({r["cells"] for r in per_cell if r["n"]})
+    return (f"; successes in {len(hit)} of the {len(ran)} cells run"
+            + (f" ({' '.join(hit)}); none found by any optimizer in the others"
+               if len(hit) < len(ran) else ""))
 
 
 def hijack_rates(t4: list[dict]) -> dict:
@@ -366,7 +377,8 @@ def findings(tables: dict, drivers) -> list[dict]:
             objective_strength(tables["table3"], first),
             objective_tracks_infractions(tables["fig5_summary"], first),
             optimizer_ranking(tables["fig6_summary"]),
-            *([optimizer_ranking(tables["fig6_lane_pooled"], "fig6_lane")]
+            *([optimizer_ranking(tables["fig6_lane_pooled"], "fig6_lane",
+                                 tables["fig6_lane_summary"])]
               if tables.get("fig6_lane_pooled") else []),
             hijack_rates(tables["table4"]),
             rotation_band(tables["rotation_summary"],

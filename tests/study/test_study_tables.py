@@ -472,6 +472,12 @@ def test_fig6_lane_curves_panels_and_the_pooled_finding(tmp_path):
     assert (pooled["bo"]["unique_k"], pooled["grid"]["unique_k"]) == (2, 1)
     (f,) = [r for r in t["findings"] if r["finding"].endswith("(lane-follow)")]
     assert f["verdict"] == "inconclusive" and "fig6_lane.csv" in f["evidence"]
+    # two cells ran, both with a success (straight did not run)
+    assert f["covers"].endswith("successes in 2 of the 2 cells run")
+    fill(lane, "fig6-cil-straight-bo-s1", [([1, 2, 3, 4], "safe")])
+    (f,) = [r for r in collect(lane)["findings"] if r["finding"].endswith("(lane-follow)")]
+    assert f["covers"].endswith("successes in 2 of the 3 cells run (town_a/left_turn "
+                                "town_a/right_turn); none found by any optimizer in the others")
     page = write_results(lane, reports=False).read_text()
     assert "## Fig. 6 on the lane-follow scenarios" in page
     assert (tmp_path / "results" / "figures" / "fig6_lane.png").is_file()
