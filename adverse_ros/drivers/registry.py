@@ -15,8 +15,8 @@ VARIANTS = {
 }
 BUILTIN = ("expert", "cil", "pilotnet", "bc_small", "rl", *VARIANTS)
 # Every built-in driver with weights: name -> (architecture, file in weights/).
-# bc_small: the RL pipeline's network, cloned only; rl: that network once trained on reward
-# (none ships: rl.pt is absent until make train-rl writes a PPO snapshot that beat the clone).
+# bc_small: the RL pipeline's network, cloned only; rl: a policy trained on reward, CARLA's
+# baseline (a2c) or a PPO snapshot of that network (none ships: weights/rl.pt is absent).
 WEIGHTS = {"cil": ("cil", "cil.pt"), "pilotnet": ("pilotnet", "pilotnet.pt"),
            "bc_small": ("rl", "bc_small.pt"), "rl": ("rl", "rl.pt"), **VARIANTS}
 EXTERNAL = "external"       # the graph starts no driver; any contract-honouring node answers

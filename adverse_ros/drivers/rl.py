@@ -143,8 +143,8 @@ class RLDriver(Driver):
         path = Path(weights or (REWARD_WEIGHTS_FILE if from_reward else WEIGHTS_FILE))
         if from_reward and not path.is_file():
             raise WeightsError(f"no policy trained from reward ships ({path} is missing): "
-                               "the behaviour-cloned one drives as bc_small; make train-rl "
-                               "writes one")
+                               "the behaviour-cloned one drives as bc_small; make "
+                               "train-rl-reward trains one")
         self.actor, self.meta = load_actor(path)
         if from_reward and not learned_from_reward(self.meta):
             raise WeightsError(f"{path} learned from demonstrations only (stage "
