@@ -41,6 +41,7 @@ from ...envs.driving import EnvConfig
 from ...errors import AdverseError, ConfigError
 from .curves import plot_rewards
 from .lock import RunLock
+from .policy import renamed
 from .ppo import Checkpoint, log_episodes, make_vec_env, save_atomic, trim_log
 
 AGENT_PREFIXES = {"features_extractor.encoder.": "encoder.", "action_net.": "action_net."}
@@ -84,8 +85,7 @@ class GrayFeatures(BaseFeaturesExtractor):
 def export_agent(model: A2C, path: Path, meta: dict) -> Path:
     """The acting half of the policy as an a2c weights file (float16, weights_only)."""
     agent = A2CAgent(model.policy.features_extractor.encoder.features_dim)
-    agent.load_state_dict({new + k[len(old):]: v for k, v in model.policy.state_dict().items()
-                           for old, new in AGENT_PREFIXES.items() if k.startswith(old)})
+    agent.load_state_dict(renamed(model.policy.state_dict(), AGENT_PREFIXES))
     return save_weights(agent, path, {**meta, "features_dim": agent.encoder.features_dim})
 
 
@@ -108,13 +108,13 @@ class StepBudget(BaseCallback):
                         file=sys.stderr, dynamic_ncols=True)
 
     def _on_step(self) -> bool:
-        self.recent = (self.recent + log_episodes(self.log, self.locals, self.num_timesteps))[-30:]
-        self.bar.n = min(self.num_timesteps, self.budget)
-        if self.recent:
+        ended = log_episodes(self.log, self.locals, self.num_timesteps)
+        if ended:
+            self.recent = (self.recent + ended)[-30:]
             goal = sum(r["termination"] == "goal" for r in self.recent) / len(self.recent)
             ret = sum(r["return"] for r in self.recent) / len(self.recent)
             self.bar.set_postfix_str(f"return(30) {ret:.1f} goal(30) {goal:.2f}", refresh=False)
-        self.bar.refresh()
+        self.bar.update(min(self.num_timesteps, self.budget) - self.bar.n)   # redraws at tqdm's pace
         return self.num_timesteps < self.budget and time.monotonic() < self.deadline
 
     def _on_training_end(self) -> None:

@@ -100,12 +100,13 @@ def actor_parameters(model: PPO) -> list[torch.nn.Parameter]:
 
 def actor_state(model: PPO) -> dict[str, torch.Tensor]:
     """The policy's actor weights under RLActor's key names."""
-    out = {}
-    for key, value in model.policy.state_dict().items():
-        for prefix, new in ACTOR_PREFIXES.items():
-            if key.startswith(prefix):
-                out[new + key[len(prefix):]] = value
-    return out
+    return renamed(model.policy.state_dict(), ACTOR_PREFIXES)
+
+
+def renamed(state: dict, prefixes: dict[str, str]) -> dict:
+    """The entries of ``state`` under one of ``prefixes`` (old -> new), the prefix replaced."""
+    return {new + key[len(old):]: value for key, value in state.items()
+            for old, new in prefixes.items() if key.startswith(old)}
 
 
 def export_actor(model: PPO, path: str | os.PathLike, meta: dict) -> Path:
