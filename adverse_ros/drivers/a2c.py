@@ -82,6 +82,15 @@ class A2CAgent(nn.Module):
     def forward(self, frames, speed, command) -> torch.Tensor:
         return self.action_net(self.encoder(frames, speed, command))
 
+    @torch.inference_mode()
+    def best_action(self, frames: np.ndarray, speed_mps: float, command: int) -> int:
+        """The most likely action's index: frames 2 x 84 x 84 uint8, the newest first."""
+        code = min(max(int(command), 0), N_COMMAND_CODES - 1)
+        logits = self(torch.from_numpy(np.ascontiguousarray(frames)[None]).float() / 255.0,
+                      torch.tensor([[float(speed_mps)]], dtype=torch.float32),
+                      nn.functional.one_hot(torch.tensor([code]), N_COMMAND_CODES).float())
+        return int(logits.argmax())
+
 
 def load_agent(path: str | os.PathLike) -> tuple[A2CAgent, dict]:
     state, meta = read_weights(path, ARCH, "make train-rl-reward trains one")
@@ -110,13 +119,9 @@ class A2CDriver(Driver):
     def reset(self) -> None:
         self._previous = None             # the episode's first frame stands in for the one before
 
-    @torch.inference_mode()
     def act(self, obs: Observation) -> Control:
         grey = gray84(np.asarray(obs.image))
         frames = np.stack([grey, grey if self._previous is None else self._previous])
         self._previous = grey
-        code = min(max(int(obs.command), 0), N_COMMAND_CODES - 1)
-        logits = self.agent(torch.from_numpy(frames[None]).float() / 255.0,
-                            torch.tensor([[obs.speed_mps]], dtype=torch.float32),
-                            nn.functional.one_hot(torch.tensor([code]), N_COMMAND_CODES).float())
-        return controls_from_action(CARLA_ACTIONS[int(logits.argmax())])
+        return controls_from_action(
+            CARLA_ACTIONS[self.agent.best_action(frames, obs.speed_mps, obs.command)])

@@ -14,9 +14,15 @@ def test_every_shipped_file_has_a_card_read_from_its_own_record():
     assert {"cil", "pilotnet", "bc_small"} <= set(got)
     for name, c in got.items():
         arch, file = WEIGHTS[name]
-        meta = torch.load(WEIGHTS_DIR / file, map_location="cpu", weights_only=True)["meta"]
-        assert c["arch"] == arch and c["bytes"] == (WEIGHTS_DIR / file).stat().st_size
-        assert c["training"]["frames_per_command"] == meta["frames_per_command"]
+        blob = torch.load(WEIGHTS_DIR / file, map_location="cpu", weights_only=True)
+        meta = blob["meta"]
+        assert c["arch"] == blob["arch"] and c["bytes"] == (WEIGHTS_DIR / file).stat().st_size
+        if "env_steps" in meta:                      # learned from reward: steps, not frames
+            assert (c["training"]["env_steps"], c["training"]["reward"]) == (meta["env_steps"],
+                                                                             meta["reward"])
+        else:
+            assert c["arch"] == arch
+            assert c["training"]["frames_per_command"] == meta["frames_per_command"]
         assert not {"town_b", "town02"} & set(c["training"].get("towns", []))   # test towns
     assert got["bc_small"]["algorithm"] == "behaviour cloning" == torch.load(
         WEIGHTS_DIR / "bc_small.pt", weights_only=True)["meta"]["stage"]

@@ -11,6 +11,7 @@ from adverse_ros.drivers.registry import make_driver
 from adverse_ros.drivers.rl import controls_from_action
 from adverse_ros.envs.driving import DrivingEnv
 from adverse_ros.errors import ConfigError
+from adverse_ros.learning.rl.evaluate import Cell
 
 STRAIGHT = {"scenario": "straight", "weather": "clear_noon"}
 
@@ -21,8 +22,9 @@ def run(tmp_path_factory):
     from adverse_ros.learning.rl import a2c
 
     run, docs = tmp_path_factory.mktemp("a2c"), tmp_path_factory.mktemp("docs")
-    results = [a2c.train(run, steps=s, minutes=5, n_envs=1, checkpoint_every=10, docs=docs)
-               for s in (30, 30, 60)]
+    snaps = a2c.Snapshots(every=20, cells=(Cell("town_a", "straight", "clear_noon"),))
+    results = [a2c.train(run, steps=s, minutes=5, n_envs=1, checkpoint_every=10, docs=docs,
+                         snapshots=snaps) for s in (30, 30, 60)]
     return run, results
 
 
@@ -37,6 +39,22 @@ def test_a_run_keeps_one_step_budget_across_resumes(run):
         __import__("adverse_ros.learning.rl.a2c", fromlist=["A2CConfig"]).A2CConfig(n_steps=0)
 
 
+def test_snapshots_are_scored_and_the_best_ships(run):
+    folder, (first, again, more) = run
+    steps = [s["timesteps"] for s in more["snapshots"]]
+    assert steps == sorted(steps) and len(steps) >= 3 and steps[-1] == more["env_steps"]
+    assert all(s["score"]["cells"] == 1 for s in more["snapshots"])
+    top = max(more["snapshots"], key=lambda s: (s["score"]["clean"], s["score"]["mean_return"]))
+    assert more["shipped"]["rule"] == "best" and more["shipped"]["score"] == top["score"]
+    shipped = torch.load(folder / "rl_a2c.pt", weights_only=True)
+    chosen = torch.load(folder / "snapshots" / f"a2c_{more['shipped']['timesteps']:07d}.pt",
+                        weights_only=True)
+    for k, v in chosen["state_dict"].items():
+        assert torch.equal(shipped["state_dict"][k], v)
+    assert shipped["meta"]["env_steps"] == more["shipped"]["timesteps"]
+    assert shipped["meta"]["selection"]["label"] == more["shipped"]["label"]
+
+
 def test_the_exported_driver_acts_as_the_policy_on_the_envs_frames(run):
     from stable_baselines3 import A2C
 
@@ -44,7 +62,7 @@ def test_the_exported_driver_acts_as_the_policy_on_the_envs_frames(run):
 
     folder, _ = run
     model = A2C.load(folder / "a2c.zip", device="cpu")
-    driver = A2CDriver(folder / "rl_a2c.pt")
+    driver = A2CDriver(folder / "snapshots" / f"a2c_{model.num_timesteps:07d}.pt")   # the last
     assert driver.meta["env_steps"] >= 60 and driver.meta["stage"].startswith("A2C from reward")
     env = DrivingEnv(env_config(), render_mode="rgb_array")
     try:
@@ -91,5 +109,5 @@ def test_its_model_card_names_the_algorithm_env_steps_and_reward(run, tmp_path):
     (tmp_path / "rl.pt").write_bytes((folder / "rl_a2c.pt").read_bytes())
     c = card("rl", tmp_path)
     assert c["arch"] == "a2c" and c["algorithm"] == "A2C from reward, from scratch"
-    assert (c["training"]["env_steps"], c["training"]["reward"]) == (more["env_steps"],
-                                                                     "carla-2017")
+    assert (c["training"]["env_steps"], c["training"]["reward"]) == (
+        more["shipped"]["timesteps"], "carla-2017")

@@ -8,10 +8,12 @@ scratch, on every route of the training town (--town) in the three weathers.
 
 One step budget across runs: the checkpoint holds the env steps done, and a run in the same
 --run folder continues it until --steps, this run's --minutes, or Ctrl-C (the checkpoint is
-saved every --checkpoint-every steps and on the way out). On every exit the episode log, the
-learning curve (return and goal rate against env steps), result.json and the driver's
-weights file (run/rl_a2c.pt: copy it to weights/rl.pt and ``--driver rl`` drives it) are
-rewritten.
+saved every --checkpoint-every steps and on the way out). Every --snapshot-every steps, and
+when a run stops, the policy is exported and scored deterministically on twelve
+training-town cells (snapshots.py); the best snapshot (--ship best) or the newest becomes
+the driver's weights file, run/rl_a2c.pt (copy it to weights/rl.pt and ``--driver rl``
+drives it). On every exit the episode log, the learning curve (return and goal rate against
+env steps, the snapshots' scores beneath) and result.json are rewritten.
 
 The paper's agent (Dosovitskiy et al. 2017): A3C, 10 actors, 10 million steps, learning rate
 7e-4. Here: ``--envs`` actors (one process each), the same learning rate, SB3's A2C defaults
@@ -34,15 +36,17 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from tqdm import tqdm
 
-from ...drivers.a2c import A2CAgent, GrayEncoder
+from ...drivers.a2c import A2CAgent, GrayEncoder, load_agent
 from ...drivers.models import save_weights
 from ...envs.carla_reward import REWARD_VERSION
-from ...envs.driving import EnvConfig
 from ...errors import AdverseError, ConfigError
 from .curves import plot_rewards
+from .evaluate import SNAPSHOT_CELLS
+from .evaluate import a2c_env_config as env_config
 from .lock import RunLock
 from .policy import renamed
 from .ppo import Checkpoint, log_episodes, make_vec_env, save_atomic, trim_log
+from .snapshots import SnapshotBook, SnapshotEvery, best
 
 AGENT_PREFIXES = {"features_extractor.encoder.": "encoder.", "action_net.": "action_net."}
 
@@ -64,11 +68,6 @@ class A2CConfig:
                 raise ConfigError(f"a2c {name}={getattr(self, name)} is out of range [{lo}, {hi}]")
 
 
-def env_config(town: str = "town_a") -> EnvConfig:
-    """The env the agent learns in: gray84, the 9 actions, CARLA's reward."""
-    return EnvConfig(town=town, observation="gray84", actions="carla9", reward_kind="carla")
-
-
 class GrayFeatures(BaseFeaturesExtractor):
     """SB3's view of the driver's encoder (drivers/a2c.py): the frames (scaled to [0, 1] by
     SB3), speed and one-hot command; the env's distance_to_goal is not read (no driver gets
@@ -83,10 +82,12 @@ class GrayFeatures(BaseFeaturesExtractor):
 
 
 def export_agent(model: A2C, path: Path, meta: dict) -> Path:
-    """The acting half of the policy as an a2c weights file (float16, weights_only)."""
+    """The acting half of the policy as an a2c weights file (float16, weights_only), with
+    the env steps it learned from."""
     agent = A2CAgent(model.policy.features_extractor.encoder.features_dim)
     agent.load_state_dict(renamed(model.policy.state_dict(), AGENT_PREFIXES))
-    return save_weights(agent, path, {**meta, "features_dim": agent.encoder.features_dim})
+    return save_weights(agent, path, {**meta, "env_steps": int(model.num_timesteps),
+                                      "features_dim": agent.encoder.features_dim})
 
 
 def make_a2c(env, cfg: A2CConfig, seed: int = 0) -> A2C:
@@ -121,22 +122,35 @@ class StepBudget(BaseCallback):
         self.bar.close()
 
 
-def train(run_dir: Path, steps: int, minutes: float, n_envs: int = 2, seed: int = 0,
+@dataclass(frozen=True)
+class Snapshots:
+    every: int = 100_000                # env steps between scored snapshots
+    cells: tuple = SNAPSHOT_CELLS       # training-town cells they are scored on
+    ship: str = "best"                  # best | last: which becomes run/rl_a2c.pt
+
+
+def train(run_dir: Path, steps: int, minutes: float, n_envs: int = 10, seed: int = 0,
           town: str = "town_a", checkpoint_every: int = 5000, cfg: A2CConfig = A2CConfig(),
-          docs: Path | None = None) -> dict:
+          docs: Path | None = None, snapshots: Snapshots = Snapshots()) -> dict:
     """Train (or continue) the agent in ``run_dir`` up to ``steps`` env steps in all; the
-    result (steps done, episodes, minutes) also lands in run_dir/result.json."""
+    result (steps done, episodes, minutes, snapshots, what ships) also lands in
+    run_dir/result.json."""
     # One learner thread: its batches are n_envs frames, and more threads beside the env
     # processes made it 5x slower on a loaded 2-core machine (bench/rl_train_speed.py).
     torch.set_num_threads(1)
     run_dir.mkdir(parents=True, exist_ok=True)
     with RunLock(run_dir):
-        return _train(run_dir, steps, minutes, n_envs, seed, town, checkpoint_every, cfg, docs)
+        return _train(run_dir, steps, minutes, n_envs, seed, town, checkpoint_every, cfg, docs,
+                      snapshots)
 
 
-def _train(run_dir, steps, minutes, n_envs, seed, town, checkpoint_every, cfg, docs) -> dict:
+def _train(run_dir, steps, minutes, n_envs, seed, town, checkpoint_every, cfg, docs,
+           snaps: Snapshots) -> dict:
     ckpt, log = run_dir / "a2c.zip", run_dir / "episodes.jsonl"
     t0, interrupted = time.monotonic(), False
+    meta = {"stage": "A2C from reward, from scratch", "reward": REWARD_VERSION,
+            "observation": "gray84", "actions": "carla9", "towns": [town], "config": cfg.__dict__}
+    book = SnapshotBook(run_dir, snaps.cells, env_config(town), export_agent, "a2c")
     env = make_vec_env(n_envs, seed, env_config(town))
     try:
         if ckpt.exists():
@@ -144,10 +158,13 @@ def _train(run_dir, steps, minutes, n_envs, seed, town, checkpoint_every, cfg, d
         else:
             model = make_a2c(env, cfg, seed)
         trim_log(log, model.num_timesteps)
+        book.trim(model.num_timesteps)
         left = steps - model.num_timesteps
         if left > 0:
-            callbacks = CallbackList([StepBudget(log, steps, t0 + 60.0 * minutes),
-                                      Checkpoint(ckpt, checkpoint_every)])
+            deadline = t0 + 60.0 * minutes
+            callbacks = CallbackList([StepBudget(log, steps, deadline),
+                                      Checkpoint(ckpt, checkpoint_every),   # before a snapshot
+                                      SnapshotEvery(book, snaps.every, deadline, meta)])
             try:
                 model.learn(total_timesteps=left, callback=callbacks, reset_num_timesteps=False)
             except KeyboardInterrupt:
@@ -155,17 +172,25 @@ def _train(run_dir, steps, minutes, n_envs, seed, town, checkpoint_every, cfg, d
             save_atomic(model, ckpt)
     finally:
         env.close()
+        book.close()
     episodes = [json.loads(ln) for ln in log.read_text().splitlines() if ln.strip()] \
         if log.exists() else []
-    result = {"stage": "A2C from reward, from scratch", "reward": REWARD_VERSION,
-              "observation": "gray84", "actions": "carla9", "towns": [town],
-              "env_steps": int(model.num_timesteps), "budget_steps": steps,
-              "episodes": len(episodes), "this_run_minutes": (time.monotonic() - t0) / 60.0,
-              "config": cfg.__dict__}
+    result = {**meta, "env_steps": int(model.num_timesteps), "budget_steps": steps,
+              "episodes": len(episodes), "envs": n_envs,
+              "this_run_minutes": (time.monotonic() - t0) / 60.0}
+    rows = book.rows()
+    if rows:
+        chosen = best(rows) if snaps.ship == "best" else rows[-1]
+        result["shipped"] = {"rule": snaps.ship, "label": chosen["label"],
+                             "timesteps": chosen["timesteps"], "score": chosen["score"]}
+        result["snapshots"] = [{k: r[k] for k in ("label", "timesteps", "score")} for r in rows]
+        agent, shipped_meta = load_agent(chosen["weights"])
+        save_weights(agent, run_dir / "rl_a2c.pt", {**shipped_meta, "selection": result["shipped"]})
+    else:                                              # nothing learned this run: the model
+        export_agent(model, run_dir / "rl_a2c.pt", meta)
     (run_dir / "result.json").write_text(json.dumps(result, indent=1))
-    export_agent(model, run_dir / "rl_a2c.pt", result)
     if docs is not None and episodes:
-        plot_rewards(episodes, docs / "rl_a2c_reward.png",
+        plot_rewards(episodes, docs / "rl_a2c_reward.png", rows,
                      title=f"A2C from reward (CARLA's reward, 9 actions, gray 84x84; {town})")
     if interrupted:
         raise KeyboardInterrupt
@@ -182,19 +207,26 @@ def main(argv=None) -> int:
     ap.add_argument("--run", default="runs/rl_a2c", help="checkpoint, episode log, result")
     ap.add_argument("--steps", type=int, default=2_000_000, help="env steps in all, over resumes")
     ap.add_argument("--minutes", type=float, default=60.0, help="wall clock of this run")
-    ap.add_argument("--envs", type=int, default=2, help="env processes (A3C's actors)")
+    # A3C's 10 actors; on 2 cores 10 processes also learn 1.9x faster than 2, since the
+    # learner's forward pass batches over them (docs/bench/rl_train_speed.txt).
+    ap.add_argument("--envs", type=int, default=10, help="env processes (A3C's actors)")
     ap.add_argument("--town", default="town_a")
     ap.add_argument("--checkpoint-every", type=int, default=5000)
+    ap.add_argument("--snapshot-every", type=int, default=Snapshots.every,
+                    help="env steps between snapshots scored on training-town cells")
+    ap.add_argument("--ship", choices=("best", "last"), default=Snapshots.ship,
+                    help="which snapshot becomes run/rl_a2c.pt")
     ap.add_argument("--docs", default="docs/training", help="where the curve goes")
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args(argv)
-    for name, lo in (("steps", 1), ("minutes", 0.1), ("envs", 1), ("checkpoint_every", 1)):
+    for name, lo in (("steps", 1), ("minutes", 0.1), ("envs", 1), ("checkpoint_every", 1),
+                     ("snapshot_every", 1)):
         if getattr(a, name) < lo:
             ap.error(f"--{name.replace('_', '-')}={getattr(a, name)} must be >= {lo}")
     signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     try:
         r = train(Path(a.run), a.steps, a.minutes, a.envs, a.seed, a.town, a.checkpoint_every,
-                  docs=Path(a.docs))
+                  docs=Path(a.docs), snapshots=Snapshots(a.snapshot_every, ship=a.ship))
     except KeyboardInterrupt:
         print("interrupted: the checkpoint is saved; run again to continue", file=sys.stderr)
         return 130

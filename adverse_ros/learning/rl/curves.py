@@ -20,8 +20,8 @@ def plot_rewards(episodes: list[dict], path: Path, snapshots: list[dict] = (),
                  title: str = "RL driver: PPO from the cloned policy (town_a, 3 weathers)") -> Path:
     """Training returns (dots) with a trailing mean, the trailing fraction of episodes ending
     goal + safe, the trailing mean episode length (shorter = faster on the same routes), and,
-    given snapshots (rows of snapshots.jsonl, the cloned policy first), their deterministic
-    evaluation: mean return with the goal + safe count written at each point."""
+    given snapshots (rows of snapshots.jsonl; PPO's first is the cloned policy), their
+    deterministic evaluation: mean return with the goal + safe count written at each point."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -51,7 +51,8 @@ def plot_rewards(episodes: list[dict], path: Path, snapshots: list[dict] = (),
         ax4 = axes[3]
         s_steps = [r["timesteps"] for r in snapshots]
         s_ret = [r["score"]["mean_return"] for r in snapshots]
-        ax4.axhline(s_ret[0], color="tab:gray", ls="--", label="cloned policy (snapshot 0)")
+        if snapshots[0]["label"] == "bc":               # PPO's start, the cloned policy
+            ax4.axhline(s_ret[0], color="tab:gray", ls="--", label="cloned policy (snapshot 0)")
         ax4.plot(s_steps, s_ret, "o-", color="tab:red", label="snapshot, deterministic")
         for x, y, r in zip(s_steps, s_ret, snapshots):
             ax4.annotate(f"{r['score']['clean']}/{r['score']['cells']}", (x, y), fontsize=7,

@@ -1,8 +1,11 @@
-"""Deterministic evaluation of RL actors in-process, on the env: return, termination and
-infraction class per cell (town, scenario, weather, start offset).
+"""Deterministic evaluation of RL policies in-process, on the env: return, termination and
+infraction class per cell (town, scenario, weather, start offset). A weights file is either
+network: the small actor (learning/rl, Box actions on the driver's frames) or CARLA's
+baseline agent (learning/rl/a2c, its 9 actions on grey frames, in its own reward's env).
 
     python -m adverse_ros.learning.rl.evaluate runs/rl/bc_actor.pt weights/bc_small.pt
     python -m adverse_ros.learning.rl.evaluate weights/bc_small.pt --snapshot-cells
+    python -m adverse_ros.learning.rl.evaluate weights/rl.pt --towns town_a town_b
 
 The first compares actors on every scenario, town and weather from the scenario's own start
 (the graph baseline, bench/baseline.py --driver rl, is the reference table; this one adds the
@@ -14,13 +17,16 @@ import argparse
 import itertools
 import json
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import torch
 
+from ...drivers.a2c import holds_a2c, load_agent
 from ...drivers.rl import load_actor, observation_tensors
-from ...envs.driving import DrivingEnv
+from ...envs.driving import DrivingEnv, EnvConfig
 from ...world.scenarios import SCENARIOS
 from ...world.towns import TOWNS
 from ...world.weather import WEATHERS
@@ -55,14 +61,33 @@ def grid_cells(scenarios, towns, weathers) -> list[Cell]:
     return [Cell(t, sc, w) for w, sc, t in itertools.product(weathers, scenarios, towns)]
 
 
+Policy = Callable[[dict], object]            # env observation -> env action
+
+
+def a2c_env_config(town: str = "town_a") -> EnvConfig:
+    """The env CARLA's baseline agent learns and acts in: grey 84 x 84, the 9 actions and
+    its reward."""
+    return EnvConfig(town=town, observation="gray84", actions="carla9", reward_kind="carla")
+
+
+def load_policy(weights: str | Path) -> tuple[Policy, EnvConfig]:
+    """A weights file -> its deterministic policy and the env config it acts in."""
+    if holds_a2c(Path(weights)):
+        agent, _ = load_agent(weights)
+        return (lambda obs: agent.best_action(obs["image"], obs["speed"][0], obs["command"]),
+                a2c_env_config())
+    actor, _ = load_actor(weights)
+    return (lambda obs: actor(*observation_tensors(obs["image"][None], obs["speed"],
+                                                   [obs["command"]]))[0].numpy(), EnvConfig())
+
+
 @torch.inference_mode()
-def run_cell(env: DrivingEnv, actor, cell: Cell) -> dict:
+def run_cell(env: DrivingEnv, policy: Policy, cell: Cell) -> dict:
     obs, _ = env.reset(seed=0, options={"town": cell.town, "scenario": cell.scenario,
                                         "weather": cell.weather, "start_offset": cell.start_offset})
     total, terms, done = 0.0, {}, False
     while not done:
-        action = actor(*observation_tensors(obs["image"][None], obs["speed"], [obs["command"]]))
-        obs, r, term, trunc, info = env.step(action[0].numpy())
+        obs, r, term, trunc, info = env.step(policy(obs))
         total, done = total + r, term or trunc
         for k, v in info["reward_terms"].items():
             terms[k] = terms.get(k, 0.0) + v
@@ -90,12 +115,13 @@ def score_key(s: dict) -> tuple[int, float]:
 
 
 def evaluate(weights: str, cells, env: DrivingEnv | None = None) -> list[dict]:
-    """Rows of one weight file on cells (an env of its own unless one is given)."""
-    actor, _ = load_actor(weights)
+    """Rows of one weight file on cells (an env of its own unless one is given, which must
+    be of the file's config)."""
+    policy, config = load_policy(weights)
     own = env is None
-    env = env or DrivingEnv()
+    env = env or DrivingEnv(config)
     try:
-        return [run_cell(env, actor, c) for c in cells]
+        return [run_cell(env, policy, c) for c in cells]
     finally:
         if own:
             env.close()

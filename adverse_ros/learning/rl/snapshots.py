@@ -1,9 +1,10 @@
 """Policy snapshots scored in-process on a fixed set of cells, and the choice of which ships.
 
-Snapshot 0 is the cloned policy; PPO adds one every ``every`` environment steps (after an
-update) and one when it stops. Each is exported as the weight file it would ship, scored on
-SNAPSHOT_CELLS by (goal + safe count, mean return), and logged as one JSON line. The best
-ships; on a tie the earlier one, so PPO ships only if it beats cloning on that evaluation.
+Training adds one every ``every`` environment steps (after an update) and one when it stops
+(PPO's snapshot 0 is the cloned policy). Each is exported as the weight file it would ship,
+scored on SNAPSHOT_CELLS (training-town cells) by (goal + safe count, mean return), and
+logged as one JSON line. The best ships; on a tie the earlier one, so PPO ships only if it
+beats cloning on that evaluation.
 """
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ from pathlib import Path
 import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
-from ...envs.driving import DrivingEnv
+from ...envs.driving import DrivingEnv, EnvConfig
 from .evaluate import SNAPSHOT_CELLS, describe, evaluate, score, score_key
 from .policy import export_actor
 
@@ -30,12 +31,16 @@ def best(rows: list[dict]) -> dict:
 
 
 class SnapshotBook:
-    """snapshots/<label>.pt and snapshots.jsonl in a run folder; an eval env of its own."""
+    """snapshots/<label>.pt and snapshots.jsonl in a run folder; an eval env of its own.
+    ``export(model, path, meta)`` writes a model's weight file (PPO's actor by default) in
+    the env of ``env_config``."""
 
-    def __init__(self, run_dir: Path, cells=SNAPSHOT_CELLS):
+    def __init__(self, run_dir: Path, cells=SNAPSHOT_CELLS, env_config: EnvConfig | None = None,
+                 export=export_actor, prefix: str = "ppo"):
         self.folder, self.log = run_dir / "snapshots", run_dir / "snapshots.jsonl"
         self.folder.mkdir(parents=True, exist_ok=True)
         self.cells, self.env = tuple(cells), None
+        self.env_config, self.export, self.prefix = env_config or EnvConfig(), export, prefix
         self.last_eval_s = 0.0
 
     def rows(self) -> list[dict]:
@@ -44,13 +49,13 @@ class SnapshotBook:
         return [json.loads(ln) for ln in self.log.read_text().splitlines() if ln.strip()]
 
     def trim(self, timesteps: int) -> None:
-        """Drop PPO snapshots past a checkpoint's timesteps (they are made again on resume)."""
+        """Drop snapshots past a checkpoint's timesteps (they are made again on resume)."""
         keep = [r for r in self.rows() if r["timesteps"] <= timesteps]
         self.log.write_text("".join(json.dumps(r) + "\n" for r in keep))
 
     def add(self, weights: Path, label: str, timesteps: int) -> dict:
         """Score a weight file and log it."""
-        self.env = self.env or DrivingEnv()
+        self.env = self.env or DrivingEnv(self.env_config)
         threads, t0 = torch.get_num_threads(), time.monotonic()
         torch.set_num_threads(1)       # batch-1 forwards: 3-10x slower on 2 threads under load
         try:
@@ -68,9 +73,9 @@ class SnapshotBook:
 
     def add_policy(self, model, meta: dict) -> dict:
         steps = int(model.num_timesteps)
-        path = export_actor(model, self.folder / f"ppo_{steps:07d}.pt",
-                            {**meta, "ppo_timesteps": steps})
-        return self.add(path, f"ppo_{steps}", steps)
+        path = self.export(model, self.folder / f"{self.prefix}_{steps:07d}.pt",
+                           {**meta, f"{self.prefix}_timesteps": steps})
+        return self.add(path, f"{self.prefix}_{steps}", steps)
 
     def close(self) -> None:
         if self.env is not None:
@@ -78,7 +83,7 @@ class SnapshotBook:
 
 
 class SnapshotEvery(BaseCallback):
-    """Takes a PPO snapshot every ``every`` steps at the start of a rollout (after the update,
+    """Takes a snapshot every ``every`` steps at the start of a rollout (after the update,
     and after the checkpoint callback saved it), unless the deadline is nearer than one
     evaluation; and one more when training stops, if the policy moved since the last."""
 
