@@ -38,7 +38,7 @@ from cli.launcher import REPO, Graph
 NAME, HELP = "study", ("reproduce the paper table by table, or compare the search strategies "
                        "(resumable, parallel workers)")
 # study -> (its plan, its sections, its default drivers)
-PLANS = {"paper": (paper_plan, DEFAULT_SECTIONS, ("cil", "bc_small")),
+PLANS = {"paper": (paper_plan, DEFAULT_SECTIONS, ("cil", "rl")),
          "samplers": (samplers_plan, SAMPLER_CELLS, ("cil",))}
 STUDIES = tuple(PLANS)
 POLL_S = 2.0                    # [s] how often the parent checks workers and progress
@@ -94,7 +94,7 @@ def add_arguments(p) -> None:
                         "or host:port of `ray start --head`); this process keeps the study "
                         "folder")
     p.add_argument("--drivers", type=_list_of("drivers", _driver), default=None,
-                   help="one or two drivers, comma-separated (default: paper cil,bc_small; "
+                   help="one or two drivers, comma-separated (default: paper cil,rl; "
                         "samplers cil)")
     p.add_argument("--sections", type=_list_of("sections", lambda _: None), default=None,
                    help=f"comma-separated: paper's of {','.join(SECTIONS)}, samplers' "

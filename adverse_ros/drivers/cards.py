@@ -35,6 +35,10 @@ def card(name: str, weights_dir: Path = WEIGHTS_DIR) -> dict:
            "algorithm": _algorithm(meta),
            "training": {k: meta[k] for k in _TRAINING_KEYS if k in meta},
            "best_val_loss": meta.get("best_score", min(val) if val else None)}
+    if "selection" in meta:                   # which snapshot ships, and its score
+        sel = meta["selection"]
+        out["selection"] = {"rule": sel["rule"], "label": sel["label"],
+                            **{k: sel["score"][k] for k in ("clean", "cells", "mean_return")}}
     if "defence" in meta:
         out["fine_tuning"] = "on frames with random patterns painted into the road (defend)"
     return out

@@ -334,7 +334,7 @@ def _check(drivers, sections, valid, what: str, towns) -> None:
                           f"valid {what}: {', '.join(valid)}")
 
 
-def paper_plan(scale: float = 1.0, drivers=("cil", "bc_small"), sections=DEFAULT_SECTIONS,
+def paper_plan(scale: float = 1.0, drivers=("cil", "rl"), sections=DEFAULT_SECTIONS,
                towns=TOWNS) -> list[Spec]:
     """Every spec of the study, in run order. drivers: one or two (the first is attacked in
     every section, the second in fig4, the abs_steer_diff row of table3 and transfer);

@@ -1,11 +1,15 @@
-"""The RL pipeline's network (bc_small, its cloned policy: what ships) in the real graph (drive, also with a driver node that stalls while it
-subscribes) and open loop on the sample bag (redrive)."""
+"""The RL drivers in the real graph: bc_small (the RL pipeline's cloned network) drives, also
+with a driver node that stalls while it subscribes, and redrives the sample bag; rl (CARLA's
+baseline agent, trained from reward) drives with its nine actions, attacks and reruns."""
 import json
 import os
 import subprocess
 import sys
 
 from conftest import REPO, drive_json, run_graph
+
+from adverse_ros.bags import read_episode
+from adverse_ros.drivers.a2c import CARLA_ACTIONS
 
 # Imported by every process of the graph (on PYTHONPATH); only the driver node stalls 1.5 s
 # after each subscription it creates, as a loaded machine can stall it.
@@ -51,3 +55,28 @@ def test_bc_small_redrives_the_sample_bag(tmp_path):
     assert "vs bc_small: L1" in line and png.stat().st_size > 1000
     l1 = float(line.split("L1 ")[1].split(",")[0])
     assert 0.0 < l1 < 1e3                        # a different driver, a finite difference
+
+
+def test_rl_drives_through_the_graph_with_carlas_nine_actions(tmp_path):
+    bag = tmp_path / "rl.mcap"
+    r = run_graph("drive", "--scenario", "straight", "--town", "town_b", "--driver", "rl",
+                  "--record", str(bag), "--json", timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    s = json.loads(r.stdout.strip().splitlines()[-1])
+    assert s["driver"] == "rl" and s["frames"] > 10
+    actions = {(round(m.steer, 3), round(m.throttle - m.brake, 3))
+               for _, _, _, m in read_episode(bag).decoded(["/ego/control"])}
+    assert actions and actions <= {(round(a, 3), round(b, 3)) for a, b in CARLA_ACTIONS}
+
+
+def test_rl_is_attacked_and_its_attacks_rerun_on_another_driver(tmp_path):
+    out = tmp_path / "campaign"
+    r = run_graph("attack", "--driver", "rl", "--scenario", "straight", "--optimizer",
+                  "random", "--budget", "2", "--out", str(out),
+                  "--allow-unsafe-baseline", timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert len(list((out / "bags").glob("attack_*.mcap"))) == 2
+    r = run_graph("rerun", str(out), "--driver", "bc_small", "--top-k", "1", "--out",
+                  str(tmp_path / "rerun"), timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert len(list((tmp_path / "rerun").glob("*.mcap"))) >= 1

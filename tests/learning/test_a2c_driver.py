@@ -111,3 +111,16 @@ def test_its_model_card_names_the_algorithm_env_steps_and_reward(run, tmp_path):
     assert c["arch"] == "a2c" and c["algorithm"] == "A2C from reward, from scratch"
     assert (c["training"]["env_steps"], c["training"]["reward"]) == (
         more["shipped"]["timesteps"], "carla-2017")
+    assert (c["selection"]["label"], c["selection"]["cells"]) == (more["shipped"]["label"], 1)
+
+
+def test_the_shipped_rl_weights_learned_from_reward_in_the_training_town_only():
+    from adverse_ros.drivers.rl import REWARD_WEIGHTS_FILE
+
+    assert REWARD_WEIGHTS_FILE.is_file() and REWARD_WEIGHTS_FILE.stat().st_size <= 25 * 2 ** 20
+    blob = torch.load(REWARD_WEIGHTS_FILE, map_location="cpu", weights_only=True)
+    meta = blob["meta"]
+    assert blob["arch"] == "a2c" and meta["stage"] == "A2C from reward, from scratch"
+    assert meta["reward"] == "carla-2017" and meta["env_steps"] >= 500_000
+    assert not {"town_b", "town02"} & set(meta["towns"])      # the test towns never train
+    assert isinstance(make_driver("rl"), A2CDriver)
