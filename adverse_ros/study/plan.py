@@ -288,10 +288,11 @@ def _transfers(b: Budgets, sources: list[Spec], drivers) -> list[Spec]:
         for s in sources:
             if s.driver == src_driver and s.section != "fig4":
                 groups.setdefault(problem(s.config), []).append(s)
-        for (town, scenario, region, _, _), specs in groups.items():
+        for (town, scenario, region, _, weather), specs in groups.items():
             cfg = replace(specs[0].config, driver=dst, objective="abs_steer_diff",
                           hijack_command="left", optimizer="random")
-            out.append(Spec(f"transfer-{src_driver}-to-{dst}-{town}-{scenario}-{region}",
+            # the weather too: Table III runs each cell once per weather, one problem each
+            out.append(Spec(f"transfer-{src_driver}-to-{dst}-{town}-{scenario}-{region}-{weather}",
                             "transfer", cfg, tuple(s.name for s in specs), b.top_k,
                             tag=f"{src_driver}->{dst}"))
     return out

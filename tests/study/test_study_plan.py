@@ -62,3 +62,14 @@ def test_fig6_lane_runs_the_papers_three_panels_three_optimizers_three_seeds_100
     assert {s.config.grid_resolution for s in specs} == {4}
     # named only: the default study is the one its manifests were written for
     assert not [s for s in paper_plan(0.2, ("cil",)) if s.section == "fig6_lane"]
+
+
+@pytest.mark.parametrize("drivers", [("cil",), ("cil", "rl")])
+def test_every_campaign_of_every_section_has_a_folder_of_its_own(drivers):
+    from adverse_ros.study.plan import SECTIONS
+    specs = paper_plan(1.0, drivers, SECTIONS)
+    names = [s.name for s in specs]
+    assert len(names) == len(set(names))
+    transfers = [s for s in specs if s.is_transfer]
+    # Table III's cells run once per weather: one transfer per (cell, weather) and direction
+    assert len(drivers) == 1 or len({s.config.weather for s in transfers}) == len(WEATHERS)
