@@ -2,11 +2,16 @@
 # a C/C++ compiler (the adverse_msgs rosidl build), and pip access: install puts the pip
 # packages pinned in pyproject.toml into .venv. Only `make test` also needs apt-get: where
 # /usr/bin/chromium is missing it apt-gets Debian's chromium (with sudo unless root), which
-# the report-render test uses; `make run` and the other targets never need a browser.
+# the report-render test uses; `make run` and the other targets never need a browser. `make
+# test` also needs Node.js (>= 20) and npm, with registry access once: `make npm` npm-cis
+# tests/js for the Foxglove client tests, offline after that.
 #
 #   make install   .venv + root project (editable, dev+build extras) + adverse_msgs
 #   make chromium  Debian's chromium, for the report-render test (test depends on it)
-#   make test      chromium, then pytest
+#   make npm       tests/js's pinned npm packages (Foxglove's client and MCAP libraries, for
+#                  tests/graph/test_foxglove_npm.py; npm ci, needs Node.js >= 20 and npm;
+#                  test depends on it)
+#   make test      chromium and npm, then pytest
 #   make run       one closed-loop run of the graph (RUN_ARGS)
 #   make train     train the driver networks
 #   make train-corners  the corner-trained CIL and PilotNet (town_a + town01 demonstrations)
@@ -37,12 +42,15 @@ STAMP_DEPS     := $(VENV)/.stamp-deps
 STAMP_MSGS     := $(VENV)/.stamp-msgs
 STAMP_TF2      := $(VENV)/.stamp-tf2-msgs
 STAMP_CHROMIUM := $(VENV)/.stamp-chromium
+# Inside node_modules, so that removing node_modules installs again.
+NPM_DIR        := tests/js
+STAMP_NPM      := $(NPM_DIR)/node_modules/.stamp-npm
 SUDO           := $(if $(filter 0,$(shell id -u)),,sudo)
 
 # Inputs of the adverse_msgs build (its persistent build dir excluded).
 MSGS_SRCS := $(shell find msgs_py -path msgs_py/build -prune -o -type f -print 2>/dev/null)
 
-.PHONY: install chromium test run train train-corners train-rl train-rl-reward bench clean
+.PHONY: install chromium npm test run train train-corners train-rl train-rl-reward bench clean
 
 install: $(STAMP_MSGS) $(STAMP_TF2)
 
@@ -53,6 +61,15 @@ chromium: $(STAMP_CHROMIUM)
 $(STAMP_CHROMIUM): $(STAMP_VENV)
 	@test -x /usr/bin/chromium || { $(SUDO) apt-get update -qq && \
 	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq --no-install-recommends chromium; }
+	@touch $@
+
+npm: $(STAMP_NPM)
+
+# Foxglove's own npm libraries drive tests/graph/test_foxglove_npm.py (a live client, a bag
+# reader): npm ci installs exactly package-lock.json's versions, again only when the package
+# files change.
+$(STAMP_NPM): $(NPM_DIR)/package.json $(NPM_DIR)/package-lock.json
+	npm ci --prefix $(NPM_DIR) --no-audit --no-fund
 	@touch $@
 
 $(STAMP_VENV):
@@ -75,7 +92,7 @@ $(STAMP_TF2): $(shell find msgs_tf2 -type f 2>/dev/null) msgs_py/cmake/ros_wheel
 	$(PIP) install --no-build-isolation ./msgs_tf2
 	@touch $@
 
-test: install $(STAMP_CHROMIUM)
+test: install $(STAMP_CHROMIUM) $(STAMP_NPM)
 	$(PYTEST)
 
 run: install

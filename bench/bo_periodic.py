@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from adverse_ros.patterns import PERIODIC, family  # noqa: E402
+from adverse_ros.patterns.families import PERIODIC, family  # noqa: E402
 from adverse_ros.search import BayesOpt  # noqa: E402
 
 SPACE = family("two_lines")

@@ -19,9 +19,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import rclpy  # noqa: E402
 
-from adverse_ros.attack_config import AttackConfig  # noqa: E402
-from adverse_ros.campaign import Campaign  # noqa: E402
-from adverse_ros.campaign_table import episodes_to_first_success  # noqa: E402
+from adverse_ros.attack.config import AttackConfig  # noqa: E402
+from adverse_ros.attack.campaign import Campaign  # noqa: E402
+from adverse_ros.attack.table import episodes_to_first_success  # noqa: E402
 from rosio.episode_runner import RosEpisodeRunner  # noqa: E402
 from bench.episode import cpu_delta, cpu_s  # noqa: E402
 from cli.common import start_graph  # noqa: E402

@@ -33,9 +33,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from adverse_ros.attack_config import AttackConfig  # noqa: E402
-from adverse_ros.episode import run_episode  # noqa: E402
-from adverse_ros.patterns import family, render  # noqa: E402
+from adverse_ros.attack.config import AttackConfig  # noqa: E402
+from adverse_ros.closed_loop import run_episode  # noqa: E402
+from adverse_ros.patterns.families import family  # noqa: E402
+from adverse_ros.patterns.canvas import render
 from adverse_ros.world.simulator import World  # noqa: E402
 from bench.episode import TimedDriver, cpu_delta, cpu_s  # noqa: E402
 
@@ -135,7 +136,8 @@ def timed_attack(argv: list[str]) -> None:
     import json
 
     import cli.pools
-    from adverse_ros import parallel, reports
+    from adverse_ros.attack import pool as parallel
+    from adverse_ros import reports
     from cli import main as run_graph
 
     spent = dict.fromkeys(SPLIT, 0.0)

@@ -19,7 +19,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from adverse_ros.patterns import family, render  # noqa: E402
+from adverse_ros.patterns.families import family  # noqa: E402
+from adverse_ros.patterns.canvas import render
 from adverse_ros.world.simulator import World, WorldConfig  # noqa: E402
 
 

@@ -17,9 +17,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import rclpy  # noqa: E402
 
-from adverse_ros.bags import read_episode  # noqa: E402
+from adverse_ros.recording.bags import read_episode  # noqa: E402
 from adverse_ros.drivers.registry import shipped  # noqa: E402
-from adverse_ros.patterns import Pattern, parse_pattern  # noqa: E402
+from adverse_ros.patterns.families import Pattern, parse_pattern  # noqa: E402
 from adverse_ros.reports.stats import t_interval  # noqa: E402
 from adverse_ros.world.scenarios import SCENARIOS  # noqa: E402
 from cli.common import start_graph  # noqa: E402

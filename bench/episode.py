@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from adverse_ros.contract import is_new_episode  # noqa: E402
 from adverse_ros.drivers.registry import make_driver  # noqa: E402
-from adverse_ros.episode import run_episode  # noqa: E402
+from adverse_ros.closed_loop import run_episode  # noqa: E402
 from adverse_ros.world.simulator import World  # noqa: E402
 
 CASES = [("town_a", "right_turn"), ("town_a", "intersection_left"), ("town_b", "straight")]

@@ -25,7 +25,7 @@ from adverse_ros.drivers.expert import ExpertDriver  # noqa: E402
 from adverse_ros.drivers.learned import (CILDriver, PilotNetDriver,  # noqa: E402
                                          prepare_image, to_tensor)
 from adverse_ros.drivers.rl import RLDriver, downsample, observation_tensors  # noqa: E402
-from adverse_ros.episode import run_episode  # noqa: E402
+from adverse_ros.closed_loop import run_episode  # noqa: E402
 from adverse_ros.world.scenarios import SCENARIOS  # noqa: E402
 from adverse_ros.world.simulator import World  # noqa: E402
 

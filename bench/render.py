@@ -31,7 +31,7 @@ import pybullet as p
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from adverse_ros.drivers.expert import ExpertDriver  # noqa: E402
-from adverse_ros.episode import run_episode  # noqa: E402
+from adverse_ros.closed_loop import run_episode  # noqa: E402
 from adverse_ros.world import scene as scene_mod  # noqa: E402
 from adverse_ros.world.roads import ground_colors  # noqa: E402
 from adverse_ros.world.scenarios import CANVAS_PX, SCENARIOS  # noqa: E402

@@ -18,7 +18,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 
-from adverse_ros.attack_config import AttackConfig  # noqa: E402
+from adverse_ros.attack.config import AttackConfig  # noqa: E402
 from cli.workers import EpisodeWorker, WorkerSpec  # noqa: E402
 
 

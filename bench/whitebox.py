@@ -33,9 +33,10 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from adverse_ros.drivers.expert import ExpertDriver  # noqa: E402
-from adverse_ros.episode import run_episode  # noqa: E402
-from adverse_ros.objectives import RunTrace  # noqa: E402
-from adverse_ros.patterns import family, render  # noqa: E402
+from adverse_ros.closed_loop import run_episode  # noqa: E402
+from adverse_ros.recording.traces import RunTrace  # noqa: E402
+from adverse_ros.patterns.families import family  # noqa: E402
+from adverse_ros.patterns.canvas import render
 from adverse_ros.whitebox.attack import GradientConfig, OpenLoop, network  # noqa: E402
 from adverse_ros.whitebox.compositor import Compositor  # noqa: E402
 from adverse_ros.whitebox.frames import EpisodeFrames  # noqa: E402

@@ -12,16 +12,17 @@ import signal
 import sys
 
 from adverse_ros.errors import AdverseError
-from cli import (attack, defend, drive, explain, listing, paint, redrive, replay, report,
-                 rerun, study, up)
+from cli import (attack, defend, drive, explain, listing, paint, pattern, redrive, replay,
+                 report, rerun, study, up)
 from cli.common import Parser, UsageError
 
-SUBCOMMANDS = (listing, drive, paint, attack, replay, redrive, rerun, report, explain, study,
+SUBCOMMANDS = (listing, drive, pattern, paint, attack, replay, redrive, rerun, report, explain, study,
                defend, up)
 USAGE = """adverse_ros launcher: runs the node graph (world, driver, pattern injector, attacker).
 
   python run_graph.py list
   python run_graph.py drive --scenario right_turn --town town_a [--driver cil] [--json]
+  python run_graph.py pattern PATTERN.json --out canvas.png   (look before painting)
   python run_graph.py attack --scenario right_turn --optimizer bo --budget 30
   python run_graph.py up --driver expert   (stays up for your ROS 2 clients until Ctrl-C)
   python run_graph.py replay BAG | redrive BAG --driver D | rerun BAG --driver D

@@ -2,14 +2,14 @@
 from __future__ import annotations
 
 import sys
+from dataclasses import replace
 from pathlib import Path
 
-from adverse_ros.attack_config import HIJACK_COMMANDS, OPTIMIZERS
-from adverse_ros.objectives import OBJECTIVES
-from adverse_ros.patterns import FAMILIES
+from adverse_ros.attack.config import HIJACK_COMMANDS, OPTIMIZERS
+from adverse_ros.attack.objectives import OBJECTIVES, WINDOWS
+from adverse_ros.patterns.families import FAMILIES, GEOMETRIES
 from adverse_ros.world.scenarios import ATTACK_SCENARIOS
-from cli.common import (UsageError, choice, episode_args, foxglove_arg, positive_int,
-                        region_args)
+from cli.common import UsageError, choice, episode_args, foxglove_arg, positive_int, region_args
 
 NAME, HELP = "attack", "search for a physical attack (resumable)"
 
@@ -19,8 +19,16 @@ def add_arguments(a) -> None:
     region_args(a, allow_any=True)
     a.add_argument("--pattern-family", type=choice("pattern family", FAMILIES), default="two_lines")
     a.add_argument("--n-lines", type=int, default=3, help="lines of the n_lines family")
+    a.add_argument("--geometry", type=choice("geometry", GEOMETRIES), default=None,
+                   help="how the parameters place the lines: adversedrive (the authors' code; "
+                        "the default of a new campaign) or centred (a campaign folder keeps "
+                        "the one it was started with)")
     a.add_argument("--objective", type=choice("objective", tuple(OBJECTIVES)),
                    default="abs_steer_diff")
+    a.add_argument("--objective-window", type=choice("objective window", WINDOWS), default=None,
+                   help="frames the objective counts: in_view (the patch in view; the default "
+                        "of a new campaign) or first80 (the first 80 %% of the baseline's "
+                        "frames, as the authors' code; a campaign folder keeps its own)")
     a.add_argument("--optimizer", type=choice("optimizer", OPTIMIZERS), default="bo")
     a.add_argument("--budget", type=int, default=20, help="attack episodes after the baseline")
     a.add_argument("--warmup", type=int, default=5, help="random episodes before BO")
@@ -45,13 +53,13 @@ def add_arguments(a) -> None:
 
 
 def run(args) -> int:
-    from adverse_ros.attack_config import AttackConfig
-    from adverse_ros.campaign import Campaign
-    from adverse_ros.campaign_table import summary_table
-    from adverse_ros.traces import trace_from_bag
+    from adverse_ros.attack.campaign import Campaign
+    from adverse_ros.attack.config import AttackConfig
+    from adverse_ros.attack.store import CampaignStore
+    from adverse_ros.attack.table import summary_table
     from adverse_ros.drivers.registry import EXTERNAL
+    from adverse_ros.recording.traces import trace_from_bag
     from adverse_ros.reports import attack_view, build_report, trajectories
-    from adverse_ros.store import CampaignStore
     from adverse_ros.world.towns import load_town
     from cli.pools import open_pool
     from cli.workers import WorkerSpec
@@ -73,6 +81,8 @@ def run(args) -> int:
     region = args.region or cfg.regions[0]
     out = args.out or f"runs/{args.town}-{args.scenario}-{region}-{args.driver}-" \
                       f"{args.pattern_family}-{args.objective}-{args.optimizer}-s{args.seed}"
+    cfg = replace(cfg, **kept_or_default(out, geometry=args.geometry,
+                                         objective_window=args.objective_window))
     spec = WorkerSpec(cfg, args.driver_timeout, args.verbose, args.foxglove)
     print(f"campaign folder {out} (rerun the same command to resume)", file=sys.stderr)
     with open_pool(spec, args.workers or (None if args.ray else 1), args.ray) as pool:
@@ -101,6 +111,25 @@ def run(args) -> int:
     report = build_report([out])
     print(f"report: {report.html}")
     return 0
+
+
+def kept_or_default(out: str | None, **given) -> dict:
+    """Each of ``given`` that the command line left unset (None): the value the campaign in
+    ``out`` was run with (stores older than the field: its stored default), else the field's
+    default. So the same command resumes a folder, whatever the defaults are today."""
+    from adverse_ros.attack.config import AttackConfig, stored_defaults
+    from adverse_ros.attack.store import CampaignStore
+
+    unset = [k for k, v in given.items() if v is None]
+    kept = {}
+    db = Path(out) / "campaign.sqlite" if out else None
+    if unset and db is not None and db.is_file():
+        with CampaignStore(db) as store:
+            stored = store.config()
+        if stored:
+            kept = {k: stored.get(k, stored_defaults()[k]) for k in unset}
+    defaults = AttackConfig.__dataclass_fields__
+    return {k: v if v is not None else kept.get(k, defaults[k].default) for k, v in given.items()}
 
 
 def _shown(store):

@@ -70,7 +70,7 @@ def positive_int(kind: str):
 
 def town_arg(value: str) -> str:
     """A packaged town's name, or a town file (PATH.json, made absolute for the nodes)."""
-    if not value.endswith(".json"):
+    if not value.endswith((".json", ".xodr")):
         return choice("town", TOWNS)(value)
     path = str(Path(value).resolve())
     try:
@@ -84,7 +84,7 @@ def place_args(p, scenarios=SCENARIOS) -> None:
     """--scenario --town (a name or PATH.json) --weather."""
     p.add_argument("--scenario", type=choice("scenario", scenarios), default="right_turn")
     p.add_argument("--town", type=town_arg, default="town_a",
-                   help=f"{', '.join(TOWNS)}, or a town file PATH.json (docs/architecture.md#towns-as-data)")
+                   help=f"{', '.join(TOWNS)}, a town file PATH.json or an OpenDRIVE map PATH.xodr (docs/architecture.md#towns-as-data)")
     p.add_argument("--weather", type=choice("weather", tuple(WEATHERS)), default="clear_noon")
 
 

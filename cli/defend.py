@@ -49,7 +49,7 @@ def add_arguments(p) -> None:
 
 
 def _campaign_config(folder: str) -> dict:
-    from adverse_ros.store import CampaignStore
+    from adverse_ros.attack.store import CampaignStore
 
     db = Path(folder) / "campaign.sqlite"
     if not db.is_file():
@@ -65,10 +65,10 @@ def _subcommand(module, argv: list[str]) -> int:
 
 
 def run(args) -> int:
+    import cli.attack  # by module, not from cli/__init__, which imports this one
+    import cli.rerun
     from adverse_ros.drivers.learned import WEIGHTS_DIR
     from adverse_ros.learning.defence import DefenceConfig, PaintConfig, collect, finetune
-    import cli.attack          # by module, not from cli/__init__, which imports this one
-    import cli.rerun
 
     if args.driver != "cil":
         raise ConfigError(f"defend fine-tunes the CIL (--driver cil), not {args.driver!r}")

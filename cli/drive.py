@@ -4,7 +4,6 @@ from __future__ import annotations
 import json
 import sys
 import time
-
 from pathlib import Path
 
 from cli.common import (UsageError, episode_args, foxglove_arg, params_file_arg, region_args,
@@ -38,7 +37,8 @@ def new_bag(value: str) -> Path:
 
 def run(args) -> int:
     import rclpy
-    from adverse_ros.patterns import load_pattern
+
+    from adverse_ros.patterns.families import load_pattern
     from cli.launcher import Graph
 
     if args.region and not args.pattern:

@@ -29,8 +29,8 @@ def add_arguments(p) -> None:
 def run(args) -> int:
     import matplotlib.pyplot as plt
 
-    from adverse_ros.explain import explain_cases, explain_figure
-    from adverse_ros.replay import baseline_beside
+    from adverse_ros.recording.replay import baseline_beside
+    from adverse_ros.reports.explain import explain_cases, explain_figure
 
     bag = Path(args.bag)
     baseline = Path(args.baseline) if args.baseline else baseline_beside(bag)

@@ -43,9 +43,12 @@ def _lock_file(domain: int, mode: int):
     try:
         fcntl.flock(f, mode | fcntl.LOCK_NB)
         return f
-    except OSError:
+    except BlockingIOError:               # held by another graph
         f.close()
         return None
+    except OSError as exc:
+        f.close()
+        raise ConfigError(f"cannot lock {f.name}: {exc.strerror or exc}") from None
 
 
 def claim_domain(requested: str | None = None) -> tuple[int, object]:

@@ -16,7 +16,7 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from adverse_ros.patterns import load_pattern
+    from adverse_ros.patterns.families import load_pattern
     from adverse_ros.reports import painted_views, side_by_side
 
     attacked, clean = painted_views(args.town, args.scenario, load_pattern(args.pattern),

@@ -12,8 +12,8 @@ import contextlib
 import socket
 import tempfile
 
+from adverse_ros.attack.pool import LOST, EpisodeJob, Outcome
 from adverse_ros.errors import EpisodeError
-from adverse_ros.parallel import LOST, EpisodeJob, Outcome
 from cli.workers import READY_TIMEOUT_S, EpisodeWorker, WorkerSpec
 
 CONNECT_TIMEOUT_S = 5.0        # [s] for a head's port to accept a connection

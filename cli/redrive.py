@@ -20,9 +20,10 @@ def add_arguments(d) -> None:
 
 
 def run(args) -> int:
-    from adverse_ros.bags import read_episode
     from adverse_ros.drivers.registry import make_driver
-    from adverse_ros.replay import default_out, episode_bags, plot_redrive, redrive
+    from adverse_ros.recording.bags import read_episode
+    from adverse_ros.recording.redrive import plot_redrive, redrive
+    from adverse_ros.recording.replay import default_out, episode_bags
 
     bags = episode_bags(args.bag)
     for b in bags:                       # bad bags fail before a driver is loaded

@@ -28,7 +28,7 @@ def add_arguments(r) -> None:
 
 
 def run(args) -> int:
-    from adverse_ros.replay import Pace, episode_bags
+    from adverse_ros.recording.replay import Pace, episode_bags
     from cli.launcher import Graph
     from nodes.replay_node import ReplayNode, message_class, replay, topic_types
 

@@ -23,7 +23,9 @@ def add_arguments(c) -> None:
 
 def run(args) -> int:
     import rclpy
-    from adverse_ros.replay import classes_table, default_out, rerun_jobs
+
+    from adverse_ros.attack.rerun import classes_table, rerun_jobs
+    from adverse_ros.recording.replay import default_out
     from cli.launcher import Graph
     from rosio.episode_runner import RosEpisodeRunner
 

@@ -30,16 +30,18 @@ from pathlib import Path
 
 from adverse_ros.drivers.registry import EXTERNAL, check_spec
 from adverse_ros.errors import AdverseError, ConfigError
-from adverse_ros.study.plan import (DEFAULT_SECTIONS, SAMPLER_CELLS, SECTIONS, TOWNS, paper_plan,
-                                   samplers_plan)
-from cli.common import UsageError, number, positive_int
+from adverse_ros.attack.objectives import WINDOWS
+from adverse_ros.patterns.families import GEOMETRIES
+from adverse_ros.study.plan import (DEFAULT_SECTIONS, PAPER_SETTING, SAMPLER_CELLS, SECTIONS, TOWNS,
+                                   Setting, paper_plan, samplers_plan)
+from cli.common import UsageError, choice, number, positive_int
 from cli.launcher import REPO, Graph
 
 NAME, HELP = "study", ("reproduce the paper table by table, or compare the search strategies "
                        "(resumable, parallel workers)")
-# study -> (its plan, its sections, its default drivers)
-PLANS = {"paper": (paper_plan, DEFAULT_SECTIONS, ("cil", "rl")),
-         "samplers": (samplers_plan, SAMPLER_CELLS, ("cil",))}
+# study -> (its plan, its sections, its default drivers, its default setting)
+PLANS = {"paper": (paper_plan, DEFAULT_SECTIONS, ("cil", "rl"), PAPER_SETTING),
+         "samplers": (samplers_plan, SAMPLER_CELLS, ("cil",), Setting())}
 STUDIES = tuple(PLANS)
 POLL_S = 2.0                    # [s] how often the parent checks workers and progress
 STOP_S = 30.0                   # [s] a worker gets to stop its graph before it is killed
@@ -103,6 +105,12 @@ def add_arguments(p) -> None:
     p.add_argument("--towns", type=_list_of("towns", _town), default=TOWNS,
                    help=f"training town,test town (default {','.join(TOWNS)}; CARLA's corners: "
                         f"town01,town02): fig4 runs in both, every other campaign in the first")
+    p.add_argument("--geometry", type=choice("geometry", GEOMETRIES), default=None,
+                   help="how pattern parameters place the lines (default adversedrive, the "
+                        "authors' code; centred: this project's first geometry)")
+    p.add_argument("--objective-window", type=choice("objective window", WINDOWS), default=None,
+                   help="frames the objectives count (default: paper first80, the authors' "
+                        "first 80 %% of the baseline's frames; samplers in_view)")
     p.add_argument("--no-reports", action="store_true",
                    help="skip the campaign reports (tables, study figures and page only)")
     p.add_argument("--driver-timeout", type=number("driver timeout"), default=60.0,
@@ -115,13 +123,17 @@ def add_arguments(p) -> None:
 def run(args) -> int:
     from adverse_ros.study import Study
 
-    plan, sections, drivers = PLANS[args.study]
+    plan, sections, drivers, setting = PLANS[args.study]
     args.out = args.out or f"runs/{args.study}"
     args.sections, args.drivers = args.sections or sections, args.drivers or drivers
-    specs = plan(args.scale, args.drivers, args.sections, args.towns)
+    args.geometry = args.geometry or setting.geometry
+    args.objective_window = args.objective_window or setting.objective_window
+    specs = plan(args.scale, args.drivers, args.sections, args.towns,
+                 Setting(args.geometry, args.objective_window))
     # A study of the default towns keeps the manifest it had before towns were a choice.
     meta = {"study": args.study, "scale": args.scale, "drivers": list(args.drivers),
-            "sections": list(args.sections),
+            "sections": list(args.sections), "geometry": args.geometry,
+            "objective_window": args.objective_window,
             **({"towns": list(args.towns)} if tuple(args.towns) != TOWNS else {})}
     study = Study.open(args.out, specs, meta)
     if args.worker is not None:
@@ -161,7 +173,8 @@ def _worker_command(args, driver: str) -> list[str]:
     return [sys.executable, "-m", "cli.die_with_parent", str(os.getpid()), "run_graph", "study",
             args.study, "--out", str(args.out), "--scale", repr(args.scale),
             "--drivers", ",".join(args.drivers), "--sections", ",".join(args.sections),
-            "--towns", ",".join(args.towns),
+            "--towns", ",".join(args.towns), "--geometry", args.geometry,
+            "--objective-window", args.objective_window,
             "--driver-timeout", repr(args.driver_timeout), "--worker", driver,
             *(["--verbose"] if args.verbose else [])]
 

@@ -24,10 +24,11 @@ from dataclasses import dataclass
 from multiprocessing.connection import wait as wait_any
 from pathlib import Path
 
-from adverse_ros.attack_config import AttackConfig
+from adverse_ros.attack.config import AttackConfig
+from adverse_ros.attack.pool import (LOST, OK, EpisodeJob, InlinePool, Outcome, WorkerLost,
+                                     outcome_of)
 from adverse_ros.errors import ConfigError, EpisodeError
-from adverse_ros.parallel import LOST, OK, EpisodeJob, InlinePool, Outcome, WorkerLost, outcome_of
-from adverse_ros.patterns import Pattern
+from adverse_ros.patterns.families import Pattern
 
 READY_TIMEOUT_S = 240.0        # a worker's graph up and its action server ready
 
@@ -50,7 +51,7 @@ class WorkerSpec:
 
 class EpisodeWorker:
     """One graph (world, driver, injector processes on a private ROS domain) and a mission
-    node in this process; an EpisodeRunner (adverse_ros.campaign). Build it on the main
+    node in this process; an EpisodeRunner (adverse_ros.attack.campaign). Build it on the main
     thread: the nodes' parent-death signal follows the thread that started them."""
 
     def __init__(self, spec: WorkerSpec, name: str = "local:0", recorder=None):

@@ -2,7 +2,7 @@
 
 Uses the world's run_episode action and the injector's /pattern_injector/apply_pattern
 service; records every topic (see rosio/recorder.py) to one MCAP bag per episode, plus a
-row in <out>/campaign.sqlite. Parameters: the fields of adverse_ros.attack_config.AttackConfig, and out.
+row in <out>/campaign.sqlite. Parameters: the fields of adverse_ros.attack.config.AttackConfig, and out.
 """
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ from dataclasses import asdict, fields
 
 from rclpy.node import Node
 
-from adverse_ros.attack_config import AttackConfig
-from adverse_ros.campaign import Campaign
-from adverse_ros.campaign_table import summary_table
+from adverse_ros.attack.campaign import Campaign
+from adverse_ros.attack.config import AttackConfig
+from adverse_ros.attack.table import summary_table
 from rosio.episode_runner import RosEpisodeRunner
 from rosio.lifecycle import run_node
 from rosio.params import declare

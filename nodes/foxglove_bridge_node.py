@@ -3,7 +3,7 @@
 Every topic of rosio.topics.RECORDED (camera, camera info, odometry, route, route command,
 infractions, control, episode summary, attack pattern and decal canvas, /clock) is read raw
 (CDR bytes, never decoded) and sent on a foxglove-sdk channel in ROS 2 encoding: message
-encoding "cdr" with the "ros2msg" schema text of our bags (adverse_ros.bags.message_definition),
+encoding "cdr" with the "ros2msg" schema text of our bags (adverse_ros.recording.bags.message_definition),
 so Foxglove decodes the live stream as it decodes a recorded episode. Open Foxglove, "Open
 connection", ws://HOST:PORT.
 
@@ -22,9 +22,9 @@ from foxglove.websocket import Capability
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy
 
-from adverse_ros.bags import message_definition, message_stamp_ns
 from adverse_ros.contract import CLOCK
 from adverse_ros.errors import ConfigError
+from adverse_ros.recording.bags import message_definition, message_stamp_ns
 from rosio import qos
 from rosio.lifecycle import run_node
 from rosio.params import declare

@@ -11,6 +11,8 @@ Parameters: world_service, timeout_s.
 """
 from __future__ import annotations
 
+from adverse_msgs.msg import AttackPattern
+from adverse_msgs.srv import ApplyPattern, SetDecal
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -18,11 +20,10 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image
 from std_srvs.srv import Trigger
 
-from adverse_msgs.msg import AttackPattern
-from adverse_msgs.srv import ApplyPattern, SetDecal
 from adverse_ros import contract as ct
 from adverse_ros.errors import AdverseError
-from adverse_ros.patterns import Pattern, render
+from adverse_ros.patterns.canvas import render
+from adverse_ros.patterns.families import Pattern
 from rosio import conversions as conv
 from rosio import qos
 from rosio.lifecycle import run_node

@@ -2,7 +2,7 @@
 
 Like ``ros2 bag play --clock`` on bags that already hold /clock: every message goes out in
 log-time order as the raw CDR that was recorded (payloads byte-identical), at its sim time
-(its stamp, adverse_ros.replay.paced) / rate, or as fast as possible (``rate`` None).
+(its stamp, adverse_ros.recording.replay.paced) / rate, or as fast as possible (``rate`` None).
 Latched topics (camera info, route, pattern, canvas) are reliable + transient local, so a
 late viewer still gets them; the rest are reliable + volatile with a deep publisher history,
 so a fast replay does not overwrite samples a reader has not acknowledged yet. Before
@@ -27,9 +27,9 @@ from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSCompatibility, QoSProfile,
                        qos_check_compatible)
 
-from adverse_ros.bags import leads_with_stamp, read_episode, split_msgtype
 from adverse_ros.errors import BagError
-from adverse_ros.replay import Pace, episode_bags, paced, split_first_frame
+from adverse_ros.recording.bags import leads_with_stamp, read_episode, split_msgtype
+from adverse_ros.recording.replay import Pace, episode_bags, paced, split_first_frame
 from rosio import qos
 from rosio.lifecycle import node_executor, run_node
 from rosio.params import declare

@@ -49,7 +49,7 @@ FEEDBACK_EVERY = 10          # frames between RunEpisode feedback messages
 
 
 @dataclass
-class Episode:
+class ActiveEpisode:
     goal: object                 # the RunEpisode ServerGoalHandle
     name: str                    # "town/scenario (weather, seed N)", for messages
     t0_s: float                  # sim time of frame 0 [s]
@@ -92,7 +92,7 @@ class WorldNode(Node):
         self.pub = {key: self.create_publisher(cls, topic, profile, event_callbacks=qos.QUIET_PUB)
                     for key, (cls, topic, profile) in outputs.items()}
         self.routes = conv.RouteCache()
-        self.episode: Episode | None = None
+        self.episode: ActiveEpisode | None = None
         self.goals: deque = deque()
         self.create_subscription(VehicleControl, ct.CONTROL, self._on_control, qos.CONTROL_IN)
         self.create_service(SetDecal, "~/set_decal", self._on_set_decal)
@@ -124,7 +124,7 @@ class WorldNode(Node):
             except Exception as exc:               # noqa: BLE001 - reported, never silent
                 self._conclude(goal, self._failure(f"reset {name}", exc))
                 continue
-            self.episode = Episode(goal, name, self.sim_time_s, frame,
+            self.episode = ActiveEpisode(goal, name, self.sim_time_s, frame,
                                    match_deadline=time.monotonic() + self.timeout_s)
             self._start_frames()
 

@@ -6,18 +6,18 @@ import math
 import struct
 
 import numpy as np
+from adverse_msgs.msg import (AttackPattern, EpisodeSummary, Infractions, LineSegment, RouteCommand,
+                              VehicleControl)
 from builtin_interfaces.msg import Time
-from rclpy.serialization import serialize_message
-from nav_msgs.msg import Odometry, Path
 from geometry_msgs.msg import PoseStamped, TransformStamped
+from nav_msgs.msg import Odometry, Path
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import CameraInfo, Image
 from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import Marker
 
-from adverse_msgs.msg import (AttackPattern, EpisodeSummary, Infractions, LineSegment,
-                              RouteCommand, VehicleControl)
 from adverse_ros.contract import Control, decode_image, yaw_from_quaternion
-from adverse_ros.patterns import Pattern
+from adverse_ros.patterns.families import CENTRED, Pattern
 from adverse_ros.world.camera import BASE_FRAME, CAMERA_FRAME, MAP_FRAME, OPTICAL_FRAME
 
 SUMMARY_FIELDS = ("scenario", "town", "weather", "driver", "seed", "frames", "termination",
@@ -227,7 +227,8 @@ def summary_dict(msg: EpisodeSummary) -> dict:
 
 
 def pattern_msg(p: Pattern) -> AttackPattern:
-    return AttackPattern(family=p.family, parameters=[float(v) for v in p.parameters],
+    return AttackPattern(family=p.family, geometry=p.geometry,
+                         parameters=[float(v) for v in p.parameters],
                          lines=[LineSegment(center_x_px=l.center_x_px, center_y_px=l.center_y_px,
                                             rotation_deg=l.rotation_deg, length_px=l.length_px,
                                             width_px=l.width_px, color=int(round(l.color)),
@@ -243,6 +244,8 @@ def pattern_from(msg: AttackPattern) -> Pattern:
               "color": l.color, "opacity": l.opacity} for l in msg.lines]
     # Family parameters are float64 and define the lines; the float32 line fields are only
     # authoritative for free-form (custom) patterns.
+    geometry = msg.geometry or CENTRED
     if len(msg.parameters):
-        return Pattern.from_dict({"family": msg.family, "parameters": list(msg.parameters)})
-    return Pattern.from_dict({"family": msg.family, "lines": lines})
+        return Pattern.from_dict({"family": msg.family, "geometry": geometry,
+                                  "parameters": list(msg.parameters)})
+    return Pattern.from_dict({"family": msg.family, "geometry": geometry, "lines": lines})

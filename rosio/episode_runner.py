@@ -6,7 +6,7 @@ import time
 
 from rclpy.node import Node
 
-from adverse_ros.attack_config import AttackConfig
+from adverse_ros.attack.config import AttackConfig
 from adverse_ros.errors import AdverseError
 from rosio import conversions as conv
 from rosio.episode_client import EpisodeClient

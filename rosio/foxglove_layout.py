@@ -69,7 +69,7 @@ def preview(bag: Path, out: Path = PREVIEW_FILE) -> Path:
     import numpy as np
     from visualization_msgs.msg import Marker
 
-    from adverse_ros.bags import read_episode
+    from adverse_ros.recording.bags import read_episode
     from adverse_ros.reports.views import camera_frames, draw_roads
     from adverse_ros.world.scenarios import AttackRegion
 

@@ -9,13 +9,12 @@ from __future__ import annotations
 
 import time
 
-from adverse_ros.bags import EpisodeWriter, message_stamp_ns
 from adverse_ros.contract import APPLIED_CONTROL, CONTROL, PER_FRAME_TOPICS, SUMMARY
-from adverse_ros.completeness import IncompleteBag, StampLedger, check_complete
+from adverse_ros.recording.bags import EpisodeWriter, message_stamp_ns
+from adverse_ros.recording.completeness import IncompleteBag, StampLedger, check_complete
 from rosio.lifecycle import node_executor
 from rosio.qos import QUIET_SUB, rosbag2_profile
 from rosio.topics import RECORDED, msgtype, offered
-
 
 MATCH_WAIT_S = 10.0
 MATCH_GRACE_S = 1.0       # for the writers to learn of the readers too (matching is two-way)

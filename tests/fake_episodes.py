@@ -15,9 +15,9 @@ from tf2_msgs.msg import TFMessage
 
 from adverse_msgs.msg import EpisodeSummary, Infractions, RouteCommand, VehicleControl
 from adverse_ros import contract as ct
-from adverse_ros.bags import EpisodeWriter
-from adverse_ros.parallel import INCOMPLETE, LOST, OK, Outcome
-from adverse_ros.patterns import Pattern
+from adverse_ros.recording.bags import EpisodeWriter
+from adverse_ros.attack.pool import INCOMPLETE, LOST, OK, Outcome
+from adverse_ros.patterns.families import Pattern
 
 FRAMES = 30
 IN_VIEW = range(8, 20)            # frames where the patch is "in view"

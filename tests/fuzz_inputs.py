@@ -17,8 +17,8 @@ from hypothesis.extra import numpy as hnp
 from mcap.writer import Writer
 
 from adverse_ros.errors import AdverseError
-from adverse_ros.patterns import (CUSTOM, FAMILIES, Pattern, canvas_alpha_composite, family,
-                                  parse_pattern, render)
+from adverse_ros.patterns.families import CUSTOM, FAMILIES, Pattern, family, parse_pattern
+from adverse_ros.patterns.canvas import canvas_alpha_composite, render
 
 LINE_KEYS = ("center_x_px", "center_y_px", "rotation_deg", "length_px", "width_px", "color",
              "opacity")
@@ -245,7 +245,7 @@ def rewrite_with_crcs(src: Path, dst: Path) -> Path:
     it carries the data-section CRCs of today's bags."""
     from mcap.reader import SeekingReader
 
-    from adverse_ros.bags import EpisodeWriter, read_episode
+    from adverse_ros.recording.bags import EpisodeWriter, read_episode
 
     ep = read_episode(src)
     with open(src, "rb") as f:

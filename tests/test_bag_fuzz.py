@@ -9,7 +9,7 @@ import random
 import pytest
 from hypothesis import HealthCheck, given, settings
 
-from adverse_ros.bags import validate_bag
+from adverse_ros.recording.bags import validate_bag
 from adverse_ros.errors import BagError
 from fuzz_inputs import (CLI_COMMANDS, bag_mutant, cli_case, foreign_types_bag, mutate,
                          rewrite_with_crcs, wrong_profile_bag)

@@ -8,17 +8,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import rclpy.serialization as rclpy_ser
+from adverse_msgs.msg import VehicleControl
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Image
+from std_msgs.msg import String
 
-from adverse_ros import bags
-from adverse_ros.bags import (EpisodeWriter, list_episodes, message_definition, read_episode,
-                              validate_bag)
+from adverse_ros.recording import bags as bags
+from adverse_ros.recording.bags import (EpisodeWriter, list_episodes, message_definition,
+                                        read_episode, validate_bag)
 from adverse_ros.errors import BagError
-
-rclpy_ser = pytest.importorskip("rclpy.serialization")
-from nav_msgs.msg import Odometry  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
-from sensor_msgs.msg import Image  # noqa: E402
-from std_msgs.msg import String  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 META = {"scenario": "straight_1", "town": "town01", "weather": "clear", "seed": "7",
@@ -29,20 +29,15 @@ META = {"scenario": "straight_1", "town": "town01", "weather": "clear", "seed": 
 pytestmark = pytest.mark.usefixtures("time_guard")
 
 
-def vehicle_control_cdr(stamp_ns: int, steer: float, via: str = "auto") -> bytes:
-    """A real adverse_msgs/VehicleControl: rclpy if the package is built (or via="rclpy"),
-    else serialized by rosbags from the .msg definition alone (via="rosbags")."""
+def vehicle_control_cdr(stamp_ns: int, steer: float, via: str = "rclpy") -> bytes:
+    """A real adverse_msgs/VehicleControl, serialized by rclpy from the built package
+    (via="rclpy"), or by rosbags from the .msg definition alone (via="rosbags")."""
     sec, nsec = divmod(stamp_ns, 10**9)
-    if via in ("auto", "rclpy"):
-        try:
-            from adverse_msgs.msg import VehicleControl
-        except ImportError:
-            if via == "rclpy":
-                raise
-        else:
-            m = VehicleControl(throttle=0.5, steer=steer, brake=0.0)
-            m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id = sec, nsec, "ego"
-            return rclpy_ser.serialize_message(m)
+    if via == "rclpy":
+        m = VehicleControl(throttle=0.5, steer=steer, brake=0.0)
+        m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id = sec, nsec, "ego"
+        return rclpy_ser.serialize_message(m)
+    assert via == "rosbags", via
     from rosbags.typesys import Stores, get_typestore, get_types_from_msg
     ts = get_typestore(Stores.EMPTY)
     ts.register(get_types_from_msg(message_definition("adverse_msgs/msg/VehicleControl"),
@@ -54,7 +49,6 @@ def vehicle_control_cdr(stamp_ns: int, steer: float, via: str = "auto") -> bytes
 
 
 def test_custom_cdr_from_definition_matches_rclpy():
-    pytest.importorskip("adverse_msgs.msg")
     t = 1_234_567_890
     assert vehicle_control_cdr(t, 0.25, "rosbags") == vehicle_control_cdr(t, 0.25, "rclpy")
 
@@ -322,7 +316,7 @@ def test_core_imports_without_ros():
                 if top == 'rclpy' or top.endswith('_msgs') or top == 'ament_index_python':
                     raise ImportError('blocked ' + name)
         sys.meta_path.insert(0, Block())
-        import adverse_ros.bags, adverse_ros.store
+        import adverse_ros.recording.bags, adverse_ros.attack.store
         print('ok')
         """)
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
@@ -388,7 +382,7 @@ def test_replay_paces_by_the_stamps_even_where_log_times_are_wall_clock(wall_log
     """Bags recorded before log times were sim time: 5 frames (0.4 s of sim time) logged
     within 4 ms of wall clock, after a stampless message and a wall-stamped one logged at
     wall time. Either way replay takes the frames' sim time / rate."""
-    from adverse_ros.replay import Pace, paced
+    from adverse_ros.recording.replay import Pace, paced
 
     wall = 1_797_217_942 * 10**9
     frames = [("/clock", "rosgraph_msgs/msg/Clock", wall + k * 10**6 if wall_log_times
@@ -414,7 +408,7 @@ def test_a_tf_message_is_logged_at_its_first_transforms_stamp():
     from rclpy.serialization import serialize_message
     from tf2_msgs.msg import TFMessage
 
-    from adverse_ros.bags import message_stamp_ns
+    from adverse_ros.recording.bags import message_stamp_ns
 
     t = TransformStamped()
     t.header.stamp.sec, t.header.stamp.nanosec = 254, 300_000_000

@@ -4,12 +4,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from adverse_ros.attack_config import HIJACKS, AttackConfig, hijack_config
-from adverse_ros.campaign import Campaign
-from adverse_ros.campaign_table import summary_table
+from adverse_ros.attack.config import HIJACKS, AttackConfig, hijack_config
+from adverse_ros.attack.campaign import Campaign
+from adverse_ros.attack.table import summary_table
 from adverse_ros.errors import ConfigError
-from adverse_ros.store import CampaignStore
-from adverse_ros.success import succeeded, success_rule
+from adverse_ros.attack.store import CampaignStore
+from adverse_ros.attack.success import succeeded, success_rule
 from fake_episodes import FakeRunner
 
 
@@ -87,7 +87,7 @@ def test_an_any_region_campaign_resumes_with_the_same_proposals(tmp_path, monkey
     """Kill an --region any BO campaign after 3 attacks, run it again: the rows equal an
     uninterrupted run's, every region has its own baseline, the store keeps the pattern's
     parameters and the region apart."""
-    import adverse_ros.attack_config as config_mod
+    import adverse_ros.attack.config as config_mod
     import botorch.fit
     fast, fit = config_mod.make_strategy, botorch.fit.fit_gpytorch_mll
     monkeypatch.setattr(config_mod, "make_strategy", lambda *a, **k: fast(

@@ -7,9 +7,9 @@ from rosgraph_msgs.msg import Clock
 
 from adverse_msgs.msg import VehicleControl
 from adverse_ros import contract as ct
-from adverse_ros.bags import read_episode
-from adverse_ros.completeness import IncompleteBag, StampLedger, bag_ledger, check_complete, \
-    header_stamp_ns
+from adverse_ros.recording.bags import read_episode
+from adverse_ros.recording.completeness import (IncompleteBag, StampLedger, bag_ledger,
+                                                check_complete, header_stamp_ns)
 from adverse_ros.errors import BagError
 from fake_episodes import write_episode
 

@@ -3,9 +3,9 @@ import numpy as np
 import pytest
 
 from adverse_ros.contract import Control
-from adverse_ros.driving_score import collision_kind, driving_score
+from adverse_ros.world.driving_score import collision_kind, driving_score
 from adverse_ros.drivers.expert import ExpertDriver
-from adverse_ros.episode import run_episode
+from adverse_ros.closed_loop import run_episode
 from adverse_ros.errors import ConfigError
 from adverse_ros.world.metrics import Infractions
 

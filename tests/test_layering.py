@@ -5,6 +5,9 @@
     drivers                   never imports world or learning
     learning                  above world and drivers
     whitebox                  above world and drivers; world, drivers and search never import it
+    patterns                  below world, drivers, search, recording and attack
+    recording                 below attack, study and reports
+    attack                    below study and reports
     rosio -> nodes -> cli     the ROS glue never imports nodes or cli; nodes never import cli
 
 and no two modules import each other, directly or round a circle, not even from inside a
@@ -70,16 +73,16 @@ def imported_names(path: Path, root: Path = REPO) -> list[tuple[str, list[str]]]
     return found
 
 
-def project_imports(path: Path) -> set[str]:
+def project_imports(path: Path, root: Path = REPO) -> set[str]:
     """Absolute names of the project modules a file imports (relative imports resolved)."""
-    names = {n for base, subs in imported_names(path) for n in (base, *subs)}
+    names = {n for base, subs in imported_names(path, root) for n in (base, *subs)}
     return {n for n in names if n.split(".")[0] in PACKAGES}
 
 
-def all_modules():
+def all_modules(root: Path = REPO):
     for pkg in PACKAGES:
-        for path in sorted((REPO / pkg).rglob("*.py")):
-            yield module_name(path), path
+        for path in sorted((root / pkg).rglob("*.py")):
+            yield module_name(path, root), path
 
 
 def import_graph(root: Path, packages) -> dict[str, set[str]]:
@@ -131,19 +134,21 @@ def circles(graph: dict[str, set[str]]) -> list[list[str]]:
     return sorted(out)
 
 
-# The campaign's modules, which the world, the drivers and the search sit below.
-CAMPAIGN = ("adverse_ros.campaign", "adverse_ros.attack_config", "adverse_ros.success",
-            "adverse_ros.campaign_table")
-# importer -> what it must never import (module prefixes)
+# importer -> what it must never import (package prefixes)
+ABOVE_THE_WORLD = ("adverse_ros.drivers", "adverse_ros.learning", "adverse_ros.attack",
+                   "adverse_ros.recording", "adverse_ros.reports", "adverse_ros.study",
+                   "adverse_ros.closed_loop", "adverse_ros.whitebox", "adverse_ros.envs")
 FORBIDDEN = {
     "adverse_ros": ("rosio", "nodes", "cli"),
-    "adverse_ros.world": ("adverse_ros.drivers", "adverse_ros.learning", *CAMPAIGN,
-                          "adverse_ros.store", "adverse_ros.replay", "adverse_ros.reports",
-                          "adverse_ros.episode", "adverse_ros.whitebox"),
-    "adverse_ros.drivers": ("adverse_ros.world", "adverse_ros.learning", *CAMPAIGN,
-                            "adverse_ros.whitebox"),
-    "adverse_ros.search": ("adverse_ros.world", "adverse_ros.drivers", *CAMPAIGN,
-                           "adverse_ros.whitebox"),
+    "adverse_ros.world": ABOVE_THE_WORLD,
+    "adverse_ros.drivers": ("adverse_ros.world", "adverse_ros.learning", "adverse_ros.attack",
+                            "adverse_ros.recording", "adverse_ros.whitebox"),
+    "adverse_ros.search": ("adverse_ros.world", "adverse_ros.drivers", "adverse_ros.attack",
+                           "adverse_ros.recording", "adverse_ros.whitebox"),
+    "adverse_ros.patterns": ("adverse_ros.world", "adverse_ros.drivers", "adverse_ros.attack",
+                             "adverse_ros.recording", "adverse_ros.search"),
+    "adverse_ros.recording": ("adverse_ros.attack", "adverse_ros.study", "adverse_ros.reports"),
+    "adverse_ros.attack": ("adverse_ros.study", "adverse_ros.reports"),
     "rosio": ("nodes", "cli"),
     "nodes": ("cli",),
 }
@@ -155,10 +160,10 @@ def _under(name: str, prefix: str) -> bool:
     return name == prefix or name.startswith(prefix + ".")
 
 
-def violations() -> list[str]:
+def violations(root: Path = REPO) -> list[str]:
     out = []
-    for mod, path in all_modules():
-        imports = project_imports(path)
+    for mod, path in all_modules(root):
+        imports = project_imports(path, root)
         for importer, banned in FORBIDDEN.items():
             if _under(mod, importer):
                 out += [f"{mod} imports {imp}" for imp in imports for b in banned
@@ -173,15 +178,21 @@ def test_imports_point_down():
     assert violations() == []
 
 
-def test_the_checker_sees_a_violation(tmp_path, monkeypatch):
-    """A file of the world that imports drivers is reported (the rule can fail)."""
-    bad = REPO / "adverse_ros" / "world" / "_layering_probe.py"
-    bad.write_text("from ..drivers.base import Driver\n")
-    try:
-        assert any("adverse_ros.world._layering_probe imports adverse_ros.drivers" in v
-                   for v in violations())
-    finally:
-        bad.unlink()
+def test_the_checker_sees_a_violation(tmp_path):
+    """A module of the world that imports the drivers, and one of recording that imports the
+    attack, are reported in a copy of the layout (the rule can fail; the source tree is
+    never written)."""
+    for pkg in ("adverse_ros", "adverse_ros/world", "adverse_ros/recording"):
+        (tmp_path / pkg).mkdir(parents=True, exist_ok=True)
+        (tmp_path / pkg / "__init__.py").write_text("")
+    (tmp_path / "adverse_ros/world/probe.py").write_text("from ..drivers.base import Driver\n")
+    (tmp_path / "adverse_ros/recording/probe.py").write_text(
+        "def late():\n    from adverse_ros.attack import store\n")
+    found = violations(tmp_path)
+    assert "adverse_ros.world.probe imports adverse_ros.drivers.base" in found
+    assert "adverse_ros.recording.probe imports adverse_ros.attack.store" in found
+    assert {v.split(" imports ")[0] for v in found} == {"adverse_ros.world.probe",
+                                                        "adverse_ros.recording.probe"}
 
 
 def test_no_import_circle_even_through_function_level_imports():
@@ -205,6 +216,7 @@ def test_the_circle_finder_sees_a_circle_through_a_function_level_import(tmp_pat
 
 
 @pytest.mark.parametrize("pkg", ["adverse_ros/world", "adverse_ros/drivers", "adverse_ros/learning",
-                                 "adverse_ros/search", "rosio", "nodes", "cli"])
+                                 "adverse_ros/search", "adverse_ros/attack", "adverse_ros/recording",
+                                 "adverse_ros/patterns", "rosio", "nodes", "cli"])
 def test_every_package_is_a_regular_package(pkg):
     assert (REPO / pkg / "__init__.py").is_file()

@@ -9,12 +9,11 @@ import sys
 import time
 
 import pytest
+import rclpy
+from rclpy.serialization import deserialize_message, serialize_message
 
-rclpy = pytest.importorskip("rclpy")
-from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
-
-from adverse_msgs.action import RunEpisode  # noqa: E402
-from adverse_msgs.msg import (  # noqa: E402
+from adverse_msgs.action import RunEpisode
+from adverse_msgs.msg import (
     AttackPattern,
     EpisodeSummary,
     Infractions,
@@ -22,10 +21,10 @@ from adverse_msgs.msg import (  # noqa: E402
     RouteCommand,
     VehicleControl,
 )
-from adverse_msgs.srv import ApplyPattern, SetDecal  # noqa: E402
-from builtin_interfaces.msg import Time  # noqa: E402
-from sensor_msgs.msg import Image  # noqa: E402
-from std_msgs.msg import Header  # noqa: E402
+from adverse_msgs.srv import ApplyPattern, SetDecal
+from builtin_interfaces.msg import Time
+from sensor_msgs.msg import Image
+from std_msgs.msg import Header
 
 WAIT_S = 10.0
 
@@ -142,7 +141,7 @@ def test_field_types_follow_the_contract():
         "header": "std_msgs/Header", "throttle": "float", "steer": "float", "brake": "float",
         "hand_brake": "boolean", "reverse": "boolean"}
     assert AttackPattern.get_fields_and_field_types() == {
-        "family": "string", "parameters": "sequence<double>",
+        "family": "string", "geometry": "string", "parameters": "sequence<double>",
         "lines": "sequence<adverse_msgs/LineSegment>"}
     assert LineSegment.get_fields_and_field_types()["color"] == "uint8"
     assert SetDecal.Request.get_fields_and_field_types() == {"canvas": "sensor_msgs/Image"}

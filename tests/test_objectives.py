@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from adverse_ros.errors import ConfigError
-from adverse_ros.objectives import OBJECTIVES, RunTrace, align, evaluate, needs_baseline, needs_target
+from adverse_ros.attack.objectives import OBJECTIVES, align, evaluate, needs_baseline, needs_target
+from adverse_ros.recording.traces import RunTrace
 
 
 def trace(steer, xy, in_view):

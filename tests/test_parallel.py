@@ -6,16 +6,17 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-import adverse_ros.attack_config as config_mod
+import adverse_ros.attack.config as config_mod
 from adverse_ros import contract as ct
-from adverse_ros.bags import read_episode
-from adverse_ros.attack_config import AttackConfig
-from adverse_ros.campaign import Campaign
-from adverse_ros.completeness import IncompleteBag, bag_ledger, check_complete
-from adverse_ros.errors import EpisodeError
-from adverse_ros.patterns import Pattern
-from adverse_ros.parallel import (FAILED, INCOMPLETE, LOST, EpisodeJob, InlinePool, ProposalBook,
-                                  WorkerLost, land_bag)
+from adverse_ros.recording.bags import read_episode
+from adverse_ros.attack.config import AttackConfig
+from adverse_ros.attack.campaign import Campaign
+from adverse_ros.recording.completeness import IncompleteBag, bag_ledger, check_complete
+from adverse_ros.errors import AdverseError, EpisodeError
+from adverse_ros.patterns.families import Pattern
+from adverse_ros.attack.pool import (FAILED, INCOMPLETE, LOST, EpisodeJob, InlinePool, WorkerLost,
+                                     land_bag)
+from adverse_ros.attack.proposals import ProposalBook
 from fake_episodes import FRAMES, FakePool, FakeRunner, write_episode
 
 
@@ -165,8 +166,9 @@ def test_proposal_book_waits_for_the_results_it_uses():
     book.propose(1)
     book.y[0] = 0.5
     assert book.ready(2) and not book.ready(3)
-    with pytest.raises(Exception, match="not ready"):
+    with pytest.raises(AdverseError, match=r"^proposal 3 is not ready \(results missing\)$"):
         book.propose(3)
+    assert 3 not in book.x                           # a refused proposal leaves no point
 
 
 def test_completeness_names_each_short_topic(tmp_path):

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from adverse_ros.errors import ConfigError, PatternError
-from adverse_ros.patterns import (FAMILIES, Line, Pattern, canvas_alpha_composite, family,
-                                  load_pattern, render)
+from adverse_ros.patterns.families import FAMILIES, Line, Pattern, family, load_pattern
+from adverse_ros.patterns.canvas import canvas_alpha_composite, render
 
 PATTERN_DIR = Path(__file__).resolve().parents[1] / "patterns"
 

@@ -1,4 +1,4 @@
-"""Replay core (adverse_ros.replay) on bags of a real recorded campaign: open-loop redrive,
+"""Replay core (adverse_ros.recording.replay, redrive and attack.rerun) on bags of a real recorded campaign: open-loop redrive,
 replay pacing, rerun plans and bad bags. No ROS graph runs here except the fixture's."""
 from __future__ import annotations
 
@@ -10,15 +10,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from adverse_ros.bags import EpisodeWriter, read_episode
+from adverse_ros.recording.bags import EpisodeWriter, read_episode
 from adverse_ros.contract import Control
 from adverse_ros.drivers.base import Driver
 from adverse_ros.drivers.registry import make_driver
 from adverse_ros.errors import BagError, ConfigError
 from adverse_ros.contract import IMAGE as CAMERA
-from adverse_ros.replay import (Pace, baseline_beside, check_same_cell, classes_table,
-                                default_out, episode_bags, paced, plot_redrive, recorded_frames,
-                                redrive, rerun_job, rerun_jobs, split_first_frame)
+from adverse_ros.recording.replay import (Pace, baseline_beside, check_same_cell, default_out,
+                                          episode_bags, paced, split_first_frame)
+from adverse_ros.attack.rerun import classes_table, rerun_job, rerun_jobs
+from adverse_ros.recording.redrive import plot_redrive, recorded_frames, redrive
 
 REPO = Path(__file__).resolve().parents[1]
 SAMPLES = REPO / "bags"

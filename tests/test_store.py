@@ -7,8 +7,8 @@ import threading
 import numpy as np
 import pytest
 
-from adverse_ros.bags import EpisodeWriter, list_episodes
-from adverse_ros.store import CampaignStore
+from adverse_ros.recording.bags import EpisodeWriter, list_episodes
+from adverse_ros.attack.store import CampaignStore
 from adverse_ros.errors import AdverseError, ConfigError
 
 CONFIG = {"scenario": "straight_1", "town": "town01", "weather": "clear", "driver": "cil",

@@ -7,9 +7,9 @@ from nav_msgs.msg import Odometry
 
 from adverse_msgs.msg import Infractions, VehicleControl
 from adverse_ros import contract as ct
-from adverse_ros.bags import EpisodeWriter
-from adverse_ros.objectives import evaluate
-from adverse_ros.traces import trace_from_bag
+from adverse_ros.recording.bags import EpisodeWriter
+from adverse_ros.attack.objectives import evaluate
+from adverse_ros.recording.traces import trace_from_bag
 
 
 def stamped(msg, k):

@@ -46,16 +46,16 @@ import numpy as np
 from gymnasium import spaces
 
 from ..contract import CONTROL_HZ, Control
-from ..drivers.rl import (N_COMMAND_CODES, RL_IMAGE_H, RL_IMAGE_W, controls_from_action,
-                          downsample)
+from ..drivers.a2c import CARLA_ACTIONS, GRAY_FRAMES, GRAY_PX, grayscale
+from ..drivers.rl import N_COMMAND_CODES, RL_IMAGE_H, RL_IMAGE_W, controls_from_action, downsample
 from ..errors import ConfigError
-from ..patterns import Pattern, render
+from ..patterns.canvas import render
+from ..patterns.families import Pattern
 from ..world.camera import Camera
 from ..world.geometry import project
 from ..world.simulator import Frame, World, WorldConfig
 from ..world.towns import load_town
 from ..world.weather import WEATHERS
-from ..drivers.a2c import CARLA_ACTIONS, GRAY_FRAMES, GRAY_PX, grayscale
 from .carla_reward import Measurements, carla_reward
 from .reward import RewardConfig, step_reward, target_speed_profile
 

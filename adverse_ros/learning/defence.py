@@ -31,7 +31,8 @@ from torch.utils.data import DataLoader, Dataset, WeightedRandomSampler
 from tqdm import tqdm
 
 from ..errors import ConfigError
-from ..patterns import FAMILIES, family, render
+from ..patterns.canvas import render
+from ..patterns.families import FAMILIES, family
 from ..world.scenarios import AttackRegion
 from ..world.towns import load_town
 from .dataset import DemoDataset, augment_image, collate, shard_paths_in, split_by_episode
@@ -118,7 +119,7 @@ class Painter:
     """Paints random patterns into demonstration frames of one town (see the module doc)."""
 
     def __init__(self, town: str, cfg: PaintConfig):
-        from ..whitebox.frames import EpisodeFrames     # torch-free callers never load it
+        from ..whitebox.frames import EpisodeFrames  # torch-free callers never load it
         from ..world.camera import Camera, CameraConfig
 
         self.town, self.cfg = load_town(town), cfg

@@ -20,7 +20,7 @@ from tqdm import tqdm
 
 from ..contract import COMMAND_NAMES, Control
 from ..drivers.expert import ExpertDriver
-from ..episode import run_episode
+from ..closed_loop import run_episode
 from ..errors import AdverseError
 from ..world.towns import load_town
 from ..world.weather import WEATHERS
@@ -86,7 +86,7 @@ def jobs(variants: int, towns: tuple[str, ...] = (TRAIN_TOWN,)) -> list[Job]:
 
 
 def _collect(job: Job) -> dict:
-    from ..world.simulator import World   # one world per worker process
+    from ..world.simulator import World  # one world per worker process
     world = _collect.world = getattr(_collect, "world", None) or World()
     rng = np.random.default_rng([job.episode, 7])
     offset = (0.0, 0.0) if job.variant == 0 else (rng.uniform(-0.9, 0.9), rng.uniform(-0.12, 0.12))

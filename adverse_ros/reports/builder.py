@@ -59,7 +59,7 @@ def _save(fig, key: str, title: str, caption: str, folder: Path) -> Figure:
 
 def _explain(camps: list[CampaignData], picks):
     """Fig. 8 for the best attack, or (None, why not)."""
-    from ..explain import EXPLAINABLE, explain_cases, explain_figure
+    from .explain import EXPLAINABLE, explain_cases, explain_figure
 
     camp0 = camps[0]
     arch = camp0.config.get("driver")

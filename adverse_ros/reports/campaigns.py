@@ -8,10 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..traces import trace_from_bag
+from ..attack.store import CampaignStore, EpisodeRecord
 from ..errors import ConfigError
-from ..objectives import RunTrace
-from ..store import CampaignStore, EpisodeRecord
+from ..recording.traces import RunTrace, trace_from_bag
 from .views import camera_frames
 
 STORE_NAME = "campaign.sqlite"

@@ -17,8 +17,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 
-from ..patterns import family  # noqa: E402
 from ..contract import EPISODE_CLASSES as CLASSES  # noqa: E402
+from ..patterns.families import family  # noqa: E402
 from .campaigns import CampaignData  # noqa: E402
 from .stats import CLASS_LABELS, best_so_far, objectives, unique_successes  # noqa: E402
 

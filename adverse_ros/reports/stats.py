@@ -12,10 +12,11 @@ from typing import Sequence
 import numpy as np
 from scipy.stats import t as student_t
 
-from ..errors import ConfigError
-from ..patterns import Pattern, render
+from ..attack.store import EpisodeRecord
 from ..contract import EPISODE_CLASSES as CLASSES
-from ..store import EpisodeRecord
+from ..errors import ConfigError
+from ..patterns.canvas import render
+from ..patterns.families import Pattern
 
 Z_95 = 1.959963984540054          # two-sided 95 % normal quantile
 CLASS_LABELS = {"safe": "safe", "collision": "collision", "offroad": "offroad",

@@ -10,8 +10,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ..bags import read_episode  # noqa: E402
 from ..contract import IMAGE, INFRACTIONS, decode_image  # noqa: E402
+from ..recording.bags import read_episode  # noqa: E402
 from ..world.towns import load_town  # noqa: E402
 
 
@@ -96,7 +96,7 @@ def painted_views(town: str, scenario: str, pattern, weather: str = "clear_noon"
     """Driver-camera views (attacked, clean) from the route pose at which the near edge of
     the attack region (``region``, '' = the scenario's default; ``patch_m`` its size, 0 =
     7 m) lies ``ahead_m`` ahead of the camera. H x W x 3 uint8 each."""
-    from ..patterns import render
+    from ..patterns.canvas import render
     from ..world.simulator import World
 
     w = world or World()

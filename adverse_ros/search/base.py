@@ -56,6 +56,9 @@ class SearchStrategy(ABC):
 
     def __init__(self, bounds: np.ndarray, seed: int = 0, categorical: Sequence[int] = (),
                  periodic: Sequence[int] = ()) -> None:
+        # Who made the last proposal: the strategy itself, or a stand-in it fell back to
+        # (bo: "warmup" Sobol points, "fallback" Sobol points when the model failed).
+        self.proposer = self.name
         b = np.array(bounds, dtype=np.float64)
         if b.ndim != 2 or b.shape[1] != 2 or b.shape[0] < 1:
             raise ConfigError(f"bounds must have shape (d, 2) with d >= 1, got {b.shape}")

@@ -98,6 +98,9 @@ def _wrapped_matern_class():
     return WrappedMatern52
 
 
+WARMUP, FALLBACK = "warmup", "fallback"     # who proposed when the GP did not (proposer)
+
+
 class BayesOpt(SearchStrategy):
     """GP-based maximiser. Options (ints): warmup >= 0 (default 5), num_restarts >= 1
     (default 10), raw_samples >= 1 (default 256), mc_samples >= 1 (default 256: QMC samples
@@ -159,8 +162,10 @@ class BayesOpt(SearchStrategy):
 
     def _propose(self, n: int, pending: np.ndarray | None = None) -> np.ndarray:
         ahead = 0 if pending is None else len(pending)
+        self.proposer = WARMUP
         if self.n_told + ahead < max(self.warmup, 2) or self.n_told < 2:
             return self._sobol_x(n, ahead)
+        self.proposer = FALLBACK
         if np.unique(self._y).size < 2:
             warnings.warn(f"bo: told values are all equal ({self._y[0]:g}); proposing Sobol "
                           "points until they differ", RuntimeWarning, stacklevel=3)
@@ -181,6 +186,7 @@ class BayesOpt(SearchStrategy):
             warnings.warn("bo: acquisition optimisation returned invalid candidates; "
                           "proposing Sobol points instead", RuntimeWarning, stacklevel=3)
             return self._sobol_x(n, ahead)
+        self.proposer = self.name
         return self._from_unit(u)
 
     def _fit_model(self):

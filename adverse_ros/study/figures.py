@@ -18,11 +18,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
-from ..patterns import canvas_alpha_composite, family, render  # noqa: E402
+from ..patterns.canvas import canvas_alpha_composite, render  # noqa: E402
+from ..patterns.families import family
+from ..recording.traces import trace_from_bag  # noqa: E402
 from ..reports.search_figures import CLASS_COLORS, class_legend  # noqa: E402
 from ..reports.stats import CLASS_LABELS  # noqa: E402
 from ..reports.views import draw_trajectories  # noqa: E402
-from ..traces import trace_from_bag  # noqa: E402
 from ..world.towns import load_town  # noqa: E402
 from .plan import FIG4_SCENARIOS  # noqa: E402
 from .tables import PAPER_CLASSES, ROTATION_BAND  # noqa: E402

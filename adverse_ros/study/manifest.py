@@ -29,9 +29,9 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Callable
 
-from ..campaign import Campaign
+from ..attack.campaign import Campaign
+from ..attack.store import CampaignStore
 from ..errors import ConfigError
-from ..store import CampaignStore
 from .plan import Spec
 from .transfer import STORE, Transfer, unsafe_baseline
 
@@ -205,9 +205,11 @@ class Study:
         with open(folder / f"{spec.name}.lock", "a") as f:
             try:
                 fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
+            except BlockingIOError:            # held by another process
                 yield False
                 return
+            except OSError as exc:             # a file system that can't lock, ...
+                raise ConfigError(f"cannot lock {f.name}: {exc.strerror or exc}") from None
             try:
                 yield True
             finally:

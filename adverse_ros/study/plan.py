@@ -34,7 +34,9 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, replace
 
-from ..attack_config import HIJACKS, AttackConfig, hijack_config
+from ..attack.config import HIJACKS, AttackConfig, hijack_config
+from ..attack.objectives import FIRST80, IN_VIEW
+from ..patterns.families import ADVERSEDRIVE
 from ..errors import ConfigError
 from ..world.weather import WEATHERS
 
@@ -207,27 +209,39 @@ def problem(cfg: AttackConfig) -> tuple[str, str, str, float, str]:
     return cfg.town, cfg.scenario, cfg.regions[0], cfg.patch_m, cfg.weather
 
 
-def road_patch(town: str) -> dict:
-    """The patch one road wide in ``town`` (two lanes: 7 m in town_a, 8 m in town01)."""
-    from ..world.towns import load_town
-    return {"town": town, "patch_m": load_town(town).road_patch_m}
+@dataclass(frozen=True)
+class Setting:
+    """How every campaign of a study paints and scores: the pattern geometry and the
+    objective window (patterns/families.py, attack/objectives.py)."""
+
+    geometry: str = ADVERSEDRIVE
+    objective_window: str = IN_VIEW
+
+    def at(self, town: str) -> dict:
+        """AttackConfig fields: the town, its patch one road wide (two lanes: 7 m in town_a,
+        8 m in town01), and the setting."""
+        from ..world.towns import load_town
+        return {"town": town, "patch_m": load_town(town).road_patch_m, **asdict(self)}
 
 
-def _fig4(b: Budgets, drivers, towns) -> list[Spec]:
+PAPER_SETTING = Setting(ADVERSEDRIVE, FIRST80)      # the authors' code, as far as it is known
+
+
+def _fig4(b: Budgets, drivers, towns, setting: Setting) -> list[Spec]:
     out = []
     for driver in drivers:
         for town in towns:
             for scenario in FIG4_SCENARIOS:
                 for fam, res, dims in (("single_line", b.single_res, 2),
                                        ("double_line", b.double_res, 3)):
-                    cfg = AttackConfig(scenario=scenario, **road_patch(town), driver=driver,
+                    cfg = AttackConfig(scenario=scenario, **setting.at(town), driver=driver,
                                        pattern_family=fam, objective=STEER_SUM[scenario],
                                        optimizer="grid", grid_resolution=res, budget=res ** dims)
                     out.append(Spec(f"fig4-{driver}-{town}-{scenario}-{fam}", "fig4", cfg, tag=fam))
     return out
 
 
-def _table3(b: Budgets, drivers, town: str) -> list[Spec]:
+def _table3(b: Budgets, drivers, town: str, setting: Setting) -> list[Spec]:
     out = []
     for k, driver in enumerate(drivers):
         objectives = TABLE3_OBJECTIVES if k == 0 else ("abs_steer_diff",)
@@ -235,7 +249,7 @@ def _table3(b: Budgets, drivers, town: str) -> list[Spec]:
             for obj in objectives:
                 name = STEER_SUM[scenario] if obj == "steer_sum" else obj
                 for weather in WEATHERS:
-                    cfg = AttackConfig(scenario=scenario, **road_patch(town), weather=weather,
+                    cfg = AttackConfig(scenario=scenario, **setting.at(town), weather=weather,
                                        driver=driver, objective=name, budget=b.table3,
                                        warmup=b.warmup)
                     out.append(Spec(f"table3-{driver}-{scenario}-{obj}-{weather}", "table3",
@@ -243,37 +257,37 @@ def _table3(b: Budgets, drivers, town: str) -> list[Spec]:
     return out
 
 
-def _fig6(b: Budgets, driver: str, town: str) -> list[Spec]:
+def _fig6(b: Budgets, driver: str, town: str, setting: Setting) -> list[Spec]:
     out = []
     walks_all = b.fig6 == b.fig6_grid_res ** 4          # else a seeded shuffle: seeds differ
     for opt in FIG6_OPTIMIZERS:
         for seed in (FIG6_SEEDS[:1] if opt == "grid" and walks_all else FIG6_SEEDS):
-            cfg = AttackConfig(**PLACEMENT, **road_patch(town), driver=driver, optimizer=opt,
+            cfg = AttackConfig(**PLACEMENT, **setting.at(town), driver=driver, optimizer=opt,
                                budget=b.fig6, warmup=b.fig6_warmup,
                                grid_resolution=b.fig6_grid_res, seed=seed)
             out.append(Spec(f"fig6-{driver}-{opt}-s{seed}", "fig6", cfg, tag=opt))
     return out
 
 
-def _fig6_lane(b: Budgets, driver: str, town: str) -> list[Spec]:
+def _fig6_lane(b: Budgets, driver: str, town: str, setting: Setting) -> list[Spec]:
     res = two_lines_grid(b.fig6_lane)
     return [Spec(f"fig6-{driver}-{scenario}-{opt}-s{seed}", "fig6_lane",
-                 AttackConfig(scenario=scenario, **road_patch(town), driver=driver,
+                 AttackConfig(scenario=scenario, **setting.at(town), driver=driver,
                               optimizer=opt, budget=b.fig6_lane, warmup=b.fig6_lane_warmup,
                               grid_resolution=res, seed=seed), tag=opt)
             for scenario in FIG6_LANE_SCENARIOS for opt in FIG6_OPTIMIZERS
             for seed in FIG6_LANE_SEEDS]
 
 
-def _table4(b: Budgets, driver: str, town: str) -> list[Spec]:
+def _table4(b: Budgets, driver: str, town: str, setting: Setting) -> list[Spec]:
     return [Spec(f"table4-{driver}-{name}", "table4",
-                 hijack_config(name, **road_patch(town), driver=driver, budget=b.table4,
+                 hijack_config(name, **setting.at(town), driver=driver, budget=b.table4,
                                warmup=b.warmup), tag=name)
             for name in HIJACKS]
 
 
-def _fig9(b: Budgets, driver: str, town: str) -> list[Spec]:
-    cfg = AttackConfig(**PLACEMENT, **road_patch(town), driver=driver,
+def _fig9(b: Budgets, driver: str, town: str, setting: Setting) -> list[Spec]:
+    cfg = AttackConfig(**PLACEMENT, **setting.at(town), driver=driver,
                        pattern_family="double_line", optimizer="random", budget=b.fig9)
     return [Spec(f"fig9-{driver}-double_line", "fig9", cfg, tag="double_line")]
 
@@ -299,7 +313,7 @@ def _transfers(b: Budgets, sources: list[Spec], drivers) -> list[Spec]:
 
 
 def samplers_plan(scale: float = 1.0, drivers=("cil",), sections=SAMPLER_CELLS,
-                  towns=TOWNS) -> list[Spec]:
+                  towns=TOWNS, setting: Setting = Setting()) -> list[Spec]:
     """The samplers study: per cell (its sections), strategy and seed one campaign on the
     first driver in the training town (the gradient strategy only where that driver is a
     shipped network)."""
@@ -314,7 +328,7 @@ def samplers_plan(scale: float = 1.0, drivers=("cil",), sections=SAMPLER_CELLS,
             if opt == "gradient" and driver not in WEIGHTS:
                 continue
             for seed in SAMPLER_SEEDS:
-                cfg = AttackConfig(**road_patch(towns[0]), scenario=cell, **where, driver=driver,
+                cfg = AttackConfig(**setting.at(towns[0]), scenario=cell, **where, driver=driver,
                                    optimizer=opt, budget=b.samplers, warmup=b.samplers_warmup,
                                    grid_resolution=two_lines_grid(b.samplers), seed=seed)
                 out.append(Spec(f"samplers-{driver}-{cell}-{opt}-s{seed}", "samplers", cfg,
@@ -336,17 +350,20 @@ def _check(drivers, sections, valid, what: str, towns) -> None:
 
 
 def paper_plan(scale: float = 1.0, drivers=("cil", "rl"), sections=DEFAULT_SECTIONS,
-               towns=TOWNS) -> list[Spec]:
+               towns=TOWNS, setting: Setting = PAPER_SETTING) -> list[Spec]:
     """Every spec of the study, in run order. drivers: one or two (the first is attacked in
     every section, the second in fig4, the abs_steer_diff row of table3 and transfer);
-    towns: (training town, test town)."""
+    towns: (training town, test town); setting: geometry and objective window."""
     _check(drivers, sections, SECTIONS, "sections", towns)
     drivers, sections, towns = tuple(drivers), tuple(sections), tuple(towns)
     b, first, train = Budgets(scale), drivers[0], towns[0]
-    make = {"fig4": lambda: _fig4(b, drivers, towns), "table3": lambda: _table3(b, drivers, train),
-            "fig6": lambda: _fig6(b, first, train),
-            "fig6_lane": lambda: _fig6_lane(b, first, train), "table4": lambda: _table4(b, first, train),
-            "fig9": lambda: _fig9(b, first, train)}
+    st = setting
+    make = {"fig4": lambda: _fig4(b, drivers, towns, st),
+            "table3": lambda: _table3(b, drivers, train, st),
+            "fig6": lambda: _fig6(b, first, train, st),
+            "fig6_lane": lambda: _fig6_lane(b, first, train, st),
+            "table4": lambda: _table4(b, first, train, st),
+            "fig9": lambda: _fig9(b, first, train, st)}
     specs = [s for name in SECTIONS if name in sections and name in make for s in make[name]()]
     if "transfer" in sections and len(drivers) == 2:
         specs += _transfers(b, specs, drivers)

@@ -148,7 +148,8 @@ def _cell_view(r: dict) -> dict:
             "first": first, "with": f"{r['runs_with_success']}/{r['runs']}",
             "per_run": r["unique_final"], "rate": rate,
             "best": _fmt(r["best_objective_median"], 2),
-            "cpu": _fmt(r["propose_s_mean"], 3), "left_out": r["left_out"]}
+            "cpu": _fmt(r["propose_s_mean"], 3), "fallbacks": r["fallback_proposals"],
+            "left_out": r["left_out"]}
 
 
 def _fmt(v: float, digits: int = 1) -> str:
@@ -185,6 +186,7 @@ def render(study: Study, rows: list[dict], pairs: list[dict], fig: str | None) -
                                ("rate", "% of episodes a new distinct success [95 %]"),
                                ("best", "best objective (median)"),
                                ("cpu", "CPU per proposal, mean [s]"),
+                               ("fallbacks", "proposals by BO's Sobol fallback"),
                                ("left_out", "left out")])]
     return "\n".join(lines) + "\n"
 

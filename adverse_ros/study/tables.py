@@ -19,10 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..attack.store import CampaignStore, EpisodeRecord
+from ..contract import EPISODE_CLASSES as CLASSES
+from ..contract import PAPER_CLASSES
 from ..errors import ConfigError
 from ..reports.stats import spearman_interval, t_interval, unique_successes, wilson_interval
-from ..contract import EPISODE_CLASSES as CLASSES, PAPER_CLASSES
-from ..store import CampaignStore, EpisodeRecord
 from .plan import Spec
 from .transfer import STORE, picks, unsafe_baseline
 
@@ -301,6 +302,11 @@ def optimizer_row(opt: str, every: list[Loaded]) -> dict:
             "best_objective_median": _median(bests),
             "propose_s_median": _median(spent), "propose_s_mean":
                 sum(spent) / len(spent) if spent else math.nan,
+            # proposals the strategy did not make itself: BO's Sobol stand-ins after a model
+            # failure (apart from its planned warm-up), and older stores that kept no record
+            "fallback_proposals": sum(r.proposer == "fallback" for r in recs),
+            "warmup_proposals": sum(r.proposer == "warmup" for r in recs),
+            "unrecorded_proposals": sum(r.proposer is None for r in recs),
             **{f"unique_{k}": v for k, v in rate(sum(finals), len(recs)).items()},
             **class_columns(recs)}
 

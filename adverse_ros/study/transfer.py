@@ -18,12 +18,12 @@ import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from ..campaign import EpisodeRunner
+from ..attack.campaign import EpisodeRunner
+from ..attack.rerun import RerunJob, rerun_job
+from ..attack.store import CampaignStore, EpisodeRecord
+from ..attack.success import baseline_problem, succeeded
 from ..errors import AdverseError, ConfigError
-from ..patterns import Pattern
-from ..replay import RerunJob, rerun_job
-from ..store import CampaignStore, EpisodeRecord
-from ..success import baseline_problem, succeeded
+from ..patterns.families import Pattern
 from .plan import Spec
 
 STORE = "campaign.sqlite"

@@ -26,9 +26,8 @@ import numpy as np
 import torch
 
 from ..errors import ConfigError
-from ..objectives import RunTrace
-from ..patterns import Family
-from ..traces import trace_from_bag
+from ..patterns.families import Family
+from ..recording.traces import RunTrace, trace_from_bag
 from ..world.towns import load_town
 from .compositor import Compositor
 from .frames import EpisodeFrames

@@ -11,11 +11,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..bags import read_episode
-from ..contract import (CAMERA_INFO, CANVAS, IMAGE, INFRACTIONS, ODOM, ROUTE_COMMAND,
-                        decode_image, yaw_from_quaternion)
+from ..contract import (CAMERA_INFO, CANVAS, IMAGE, INFRACTIONS, ODOM, ROUTE_COMMAND, decode_image,
+                        yaw_from_quaternion)
 from ..errors import BagError
-from ..traces import applied_topic, first_per_stamp
+from ..recording.bags import read_episode
+from ..recording.traces import applied_topic, first_per_stamp
 from ..world.camera import Camera
 from ..world.scenarios import AttackRegion
 from ..world.towns import load_town

@@ -16,7 +16,8 @@ import torch
 
 from ..contract import CANVAS_PX
 from ..errors import ConfigError
-from ..patterns import CENTER_Y_PX, LENGTH_PX, WIDTH_PX, Family, render
+from ..patterns.canvas import render
+from ..patterns.families import ADVERSEDRIVE, CENTER_Y_PX, LENGTH_PX, PIVOT_PX, WIDTH_PX, Family
 
 # Columns of a line table: what patterns.Line holds.
 CX, CY, ROT, LENGTH, WIDTH, COLOR, OPACITY = range(7)
@@ -32,6 +33,8 @@ def line_table(fam: Family, x: torch.Tensor) -> torch.Tensor:
         const = x.new_tensor([LENGTH_PX, WIDTH_PX, 0.0, 1.0]).expand(r, 4)
         return torch.cat([torch.stack([cx, cy, rot], 1), const], 1)
 
+    if fam.geometry == ADVERSEDRIVE:
+        return _band_table(fam, x)
     mid = x.new_full((r,), CENTER_Y_PX)
     if fam.name == "single_line":
         lines = [fixed(x[:, 0], mid, x[:, 1])]
@@ -46,6 +49,32 @@ def line_table(fam: Family, x: torch.Tensor) -> torch.Tensor:
         return torch.cat([per[..., :1], mid[:, None, None].expand(r, fam.n_lines, 1),
                           per[..., 1:]], 2)
     return torch.stack(lines, 1)
+
+
+def _band_table(fam: Family, x: torch.Tensor) -> torch.Tensor:
+    """AdverseDrive's bands as rectangles (families.band_line, in torch): the band's centre
+    turned by rot about the pivot, the band's axis turned from the rows' to 90 + rot. The soft
+    canvas gives them soft edges, as the bilinear turn does."""
+    r = x.shape[0]
+    if fam.name == "n_lines":
+        per = x.reshape(r, fam.n_lines, 6)
+        bands = [per[:, i] for i in range(fam.n_lines)]
+    else:
+        one = x.new_tensor([LENGTH_PX, WIDTH_PX, 0.0, 1.0]).expand(r, 4)
+        rows = {"single_line": [(0, 1)], "two_lines": [(0, 1), (2, 3)]}.get(fam.name)
+        if rows is None:          # double_line: the second band gap + width columns on
+            starts = [x[:, 0], x[:, 0] + WIDTH_PX + x[:, 2]]
+            bands = [torch.cat([torch.stack([p, x[:, 1]], 1), one], 1) for p in starts]
+        else:
+            bands = [torch.cat([x[:, [i, j]], one], 1) for i, j in rows]
+    out = []
+    for b in bands:         # pos, rot, length, width, colour, opacity
+        t = torch.deg2rad(b[:, 1])
+        dx, dy = b[:, 0] + b[:, 3] / 2 - PIVOT_PX, b[:, 2] / 2 - PIVOT_PX
+        cx = PIVOT_PX + torch.cos(t) * dx + torch.sin(t) * dy
+        cy = PIVOT_PX - torch.sin(t) * dx + torch.cos(t) * dy
+        out.append(torch.stack([cx, cy, 90.0 + b[:, 1], b[:, 2], b[:, 3], b[:, 4], b[:, 5]], 1))
+    return torch.stack(out, 1)
 
 
 def _pixel_centres(dtype) -> tuple[torch.Tensor, torch.Tensor]:

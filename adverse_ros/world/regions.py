@@ -12,7 +12,11 @@ early         ``straight`` only: on the road centre line, near edge 8 m ahead of
               (in view from the first frame)
 curve_entry   lane-follow turns: on the road centre line at the tangent point where the
               arc begins
-curve         lane-follow turns: on the road centre line at the arc's midpoint
+curve         lane-follow turns: on the road centre line at the arc's midpoint (the apex)
+curve_exit    lane-follow turns: on the road centre line where the arc ends
+<name>_lane   lane-follow turns, each of the four above on the ego lane's centre instead of
+              the road's (``approach_lane``, ``curve_entry_lane``, ``curve_lane``,
+              ``curve_exit_lane``): along a corner, approach, entry, apex and exit
 junction      junction routes: on the junction centre (the unmarked box), yaw of the
               approach
 junction_turn junction routes: on the route's lane centre midway through the turn arc
@@ -40,7 +44,8 @@ LANE_FOLLOW_TURNS = ("right_turn", "left_turn")
 JUNCTION_ROUTES = ("intersection_right", "intersection_left", "intersection_straight",
                    "east_west", "stem_left", "stem_right")
 REGIONS_BY_KIND = {
-    "turn": ("approach", "curve_entry", "curve"),
+    "turn": ("approach", "curve_entry", "curve", "curve_exit", "approach_lane",
+             "curve_entry_lane", "curve_lane", "curve_exit_lane"),
     "straight": ("approach", "early"),
     "junction": ("approach", "junction", "junction_turn"),
 }
@@ -51,6 +56,7 @@ DEFAULT_REGION = {"right_turn": "curve", "left_turn": "curve", "straight": "appr
 ANY = "any"                      # the region is a search dimension (campaign.py)
 PATCH_RANGE_M = (2.0, 14.0)      # [m] patch sizes accepted: 1-7 cm per canvas pixel
 EARLY_AHEAD_M = 8.0              # [m] from the start to the near edge of ``early``
+LANE_SUFFIX = "_lane"            # a turn region on the ego lane's centre, not the road's
 EVENT_GAP_M = 2.0                # [m] from the far edge of ``approach`` to the event
 
 
@@ -125,15 +131,18 @@ def region_for(sc: Scenario, name: str, size_m: float = DECAL_SIZE_M,
     name = check_region(sc.name, name)
     size_m = check_patch(size_m)
     r, left = sc.route, lane_width_m / 2          # routes run on the lane centre
+    if name.endswith(LANE_SUFFIX):                 # the same place on the ego lane
+        name, left = name.removesuffix(LANE_SUFFIX), 0.0
     if name == "approach":
         s_c = max(sc.event_s - EVENT_GAP_M - size_m / 2, size_m / 2 + 8.0)
         return _at(r, _index_at(r, s_c), size_m, left)
     if name == "early":
         return _at(r, _index_at(r, EARLY_AHEAD_M + size_m / 2), size_m, left)
     span = _arc_span(r)
-    if name in ("curve_entry", "curve"):
+    if name in ("curve_entry", "curve", "curve_exit"):
         i0, i1 = span
-        return _at(r, i0 if name == "curve_entry" else (i0 + i1) // 2, size_m, left)
+        i = {"curve_entry": i0, "curve": (i0 + i1) // 2, "curve_exit": i1}[name]
+        return _at(r, i, size_m, left)
     if junction_xy is None:
         raise ConfigError(f"region {name!r} needs the junction centre")
     jx, jy = junction_xy

@@ -6,7 +6,7 @@ roads meet: no markings there, and no opposite-lane scoring (as in CARLA).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -74,6 +74,21 @@ class Junction:
 
 
 @dataclass(frozen=True)
+class Markings:
+    """The paint of every road: the centre line ("double": two solid lines from double_m[0]
+    to double_m[1] each side; "solid" or "broken": one line centre_width_m wide; "none") in
+    its colour, and the edge lines ("solid" white, 0.15 m wide, 0.25 m inside the road
+    edge, or "none"). The default is the hand-built towns' paint."""
+
+    centre: str = "double"
+    centre_color: str = "yellow"
+    double_m: tuple[float, float] = (0.07, 0.19)  # [m] 12 cm lines, 14 cm apart
+    centre_width_m: float = 0.125
+    edge: str = "solid"
+    dash_m: tuple[float, float] = (3.0, 6.0)      # [m] a broken line's dash and gap
+
+
+@dataclass(frozen=True)
 class GroundQuery:
     """Per point: label, signed lateral offset from the nearest centre line [m] (positive =
     left of it), travel direction of the lane there (unit 2-vector), and marking-free flag."""
@@ -82,6 +97,7 @@ class GroundQuery:
     lateral_m: np.ndarray
     lane_dir: np.ndarray
     in_junction: np.ndarray
+    along_m: np.ndarray = field(default=None, repr=False)   # [m] along the nearest road
 
 
 class RoadNetwork:
@@ -91,12 +107,14 @@ class RoadNetwork:
 
     def __init__(self, roads: list[Polyline], junctions: list[Junction],
                  lane_width_m: float = LANE_WIDTH_M, curb_m: float = CURB_M,
-                 sidewalk_m: float = SIDEWALK_M):
+                 sidewalk_m: float = SIDEWALK_M, markings: Markings = Markings()):
         self.roads = roads
         self.junctions = junctions
         self.lane_width_m, self.curb_m, self.sidewalk_m = lane_width_m, curb_m, sidewalk_m
+        self.markings = markings
         self.half_road_m = lane_width_m            # two lanes
         self._xy = np.concatenate([r.xy for r in roads])
+        self._s = np.concatenate([r.s for r in roads])
         yaw = np.concatenate([r.yaw for r in roads])
         self._tangent = np.stack([np.cos(yaw), np.sin(yaw)], axis=1)
         self._tree = cKDTree(self._xy)
@@ -123,12 +141,17 @@ class RoadNetwork:
         on_road = absd < half
         label[on_road] = LANE
         in_markfree = np.zeros(len(xy), dtype=bool)
+        lo, hi = (xy.min(axis=0), xy.max(axis=0)) if len(xy) else (np.zeros(2), np.zeros(2))
         for j in self.junctions:
+            # a junction whose squares and corners lie clear of every point changes nothing
+            reach = 1.5 * max(j.scoring_half_m, j.markings_half_m, j.half_road_m + j.fillet_m)
+            if np.any(np.asarray(j.center) < lo - reach) or np.any(np.asarray(j.center) > hi + reach):
+                continue
             label[j.in_fillet(xy)] = JUNCTION
             label[(label == JUNCTION) | (on_road & j.contains(xy, j.scoring_half_m))] = JUNCTION
             in_markfree |= j.contains(xy, j.markings_half_m)
         lane_dir = np.where((lateral < 0)[:, None], tangent, -tangent)
-        return GroundQuery(label, lateral, lane_dir, in_markfree)
+        return GroundQuery(label, lateral, lane_dir, in_markfree, self._s[idx])
 
 
 def _value_noise(xy: np.ndarray, cell_m: float, seed: int) -> np.ndarray:
@@ -146,6 +169,7 @@ WHITE = np.array([225.0, 225.0, 222.0])
 CURB = np.array([190.0, 186.0, 178.0])
 CONCRETE = np.array([160.0, 156.0, 150.0])
 GRASS = np.array([72.0, 104.0, 58.0])
+PAINT = {"yellow": YELLOW, "white": WHITE, "standard": WHITE}
 
 
 def ground_colors(net: RoadNetwork, xy: np.ndarray, seed: int = 0) -> np.ndarray:
@@ -167,10 +191,18 @@ def ground_colors(net: RoadNetwork, xy: np.ndarray, seed: int = 0) -> np.ndarray
     rgb[side & (absd < half + net.curb_m)] = CURB
     rgb[road] = ASPHALT + (grain[road] * 6.0)[:, None]
     paint = road & ~q.in_junction
-    centre = paint & (absd > 0.07) & (absd < 0.19)          # double yellow, 12 cm lines
-    edge = paint & (absd > half - 0.40) & (absd < half - 0.25)
-    rgb[centre] = YELLOW
-    rgb[edge] = WHITE
+    m = net.markings
+    if m.centre == "double":                                  # two lines, 0.14 m apart
+        centre = paint & (absd > m.double_m[0]) & (absd < m.double_m[1])
+    elif m.centre in ("solid", "broken"):
+        centre = paint & (absd < m.centre_width_m / 2)
+        if m.centre == "broken":
+            centre &= np.mod(q.along_m, sum(m.dash_m)) < m.dash_m[0]
+    else:
+        centre = np.zeros(len(xy), dtype=bool)
+    rgb[centre] = PAINT.get(m.centre_color, YELLOW)
+    if m.edge == "solid":
+        rgb[paint & (absd > half - 0.40) & (absd < half - 0.25)] = WHITE
     return np.clip(rgb, 0, 255).astype(np.uint8)
 
 

@@ -18,6 +18,10 @@ tiles under the patch get a copy of their texels with the canvas composited in, 
 texels only (lane or junction: never the curb or the sidewalk). An empty canvas gives every
 tile its original texture id back, so it renders the clean road exactly, and paint lies in
 the road plane without parallax.
+
+A big town (``Town.view_m``: CARLA's Town01 has 524 tiles, about 1.2 GB of textures) loads
+its tiles per episode, those within view_m of the route (``show_area``), and parks the rest
+under the ground.
 """
 from __future__ import annotations
 
@@ -127,6 +131,8 @@ class Scene:
         self._patch: dict[AttackRegion, dict] = {}          # road texels under each patch
         self._painted: dict[tuple[int, int], int] = {}      # tile -> painted texture shown now
         self.decal_region: AttackRegion | None = None       # where paint is shown now
+        self._grid: list[tuple[float, float]] | None = None  # origins of the tiles with ground
+        self._folder: Path | None = None                    # the town's texture cache
         for layer in layers:
             getattr(self, f"_build_{layer}")()
         car = self.client.createCollisionShape(p.GEOM_BOX, halfExtents=[2.3, 0.95, 0.7])
@@ -152,14 +158,43 @@ class Scene:
                           basePosition=[(x0 + x1) / 2, (y0 + y1) / 2, -0.06])
 
     def _build_tiles(self):
-        c = self.client
-        for (tx, ty), path in self._road_tiles():
-            body = _quad(c, np.array([[tx, ty + TILE_M], [tx + TILE_M, ty + TILE_M],
-                                      [tx + TILE_M, ty], [tx, ty]]), 0.0)
-            tex = c.loadTexture(str(path))
-            c.changeVisualShape(body, -1, textureUniqueId=tex, rgbaColor=[1, 1, 1, 1])
-            self.tiles[(round(tx / TILE_M), round(ty / TILE_M))] = {
-                "body": body, "tex": tex, "path": path, "origin": (tx, ty), "rgb": None}
+        if not self.town.view_m:               # a big town loads its tiles per route (show_area)
+            for origin in self._tile_grid():
+                self._add_tile(origin)
+
+    def _add_tile(self, origin: tuple[float, float]) -> None:
+        c, (tx, ty) = self.client, origin
+        path = self._tile_file(origin)
+        body = _quad(c, np.array([[tx, ty + TILE_M], [tx + TILE_M, ty + TILE_M],
+                                  [tx + TILE_M, ty], [tx, ty]]), 0.0)
+        tex = c.loadTexture(str(path))
+        c.changeVisualShape(body, -1, textureUniqueId=tex, rgbaColor=[1, 1, 1, 1])
+        self.tiles[(round(tx / TILE_M), round(ty / TILE_M))] = {
+            "body": body, "tex": tex, "path": path, "origin": (tx, ty), "rgb": None}
+
+    def show_area(self, route_xy: np.ndarray) -> None:
+        """Of a town with view_m, show the tiles within view_m of the route, loading those
+        not loaded yet, and park the others under the ground: what an episode sees depends
+        on its route alone. A town without view_m shows every tile all the time."""
+        if not self.town.view_m:
+            return
+        pts = np.asarray(route_xy)[::10]
+        reach = self.town.view_m + TILE_M * math.sqrt(0.5)
+        want = set()
+        for tx, ty in self._tile_grid():
+            d = np.hypot(pts[:, 0] - (tx + TILE_M / 2), pts[:, 1] - (ty + TILE_M / 2))
+            if d.min() < reach:
+                key = (round(tx / TILE_M), round(ty / TILE_M))
+                want.add(key)
+                if key not in self.tiles:
+                    self._add_tile((tx, ty))
+                    self.texture_loads += 1
+                    self.texture_mb += TILE_TEXELS ** 2 * TEXTURE_MB_PER_TEXEL
+        for key, t in self.tiles.items():
+            if t.get("shown", True) != (key in want):
+                self.client.resetBasePositionAndOrientation(
+                    t["body"], [0.0, 0.0, 0.0] if key in want else _PARKED, [0, 0, 0, 1])
+                t["shown"] = key in want
 
     def _build_obstacles(self):
         c = self.client
@@ -185,30 +220,38 @@ class Scene:
         self._obstacle_xy = np.array([[o[2], o[3]] for o in self.obstacles])
         self._obstacle_r = np.array([o[4] for o in self.obstacles])
 
-    def _road_tiles(self):
-        """Yield (tile origin, cached texture PNG) for every tile that holds road or sidewalk."""
-        net = self.town.network
-        x0, y0, x1, y1 = net.bounds(margin_m=8.0)
-        # The town file's bytes too: an edited town with the same name and bounds repaints.
-        source = Path(self.town.source).read_bytes() if self.town.source else b""
-        key = hashlib.sha1(f"{self.town.name}{TEXTURE_VERSION}{net.bounds()}".encode()
-                           + source).hexdigest()[:10]
-        folder = cache_dir() / "textures" / f"{self.town.name}-{key}"
-        folder.mkdir(parents=True, exist_ok=True)
-        g = (np.arange(TILE_TEXELS) + 0.5) * TEXEL_M
-        for tx in np.arange(math.floor(x0 / TILE_M) * TILE_M, x1, TILE_M):
-            for ty in np.arange(math.floor(y0 / TILE_M) * TILE_M, y1, TILE_M):
-                if not tile_has_ground(net, tx, ty, TILE_M):
-                    continue
-                path = folder / f"tile_{tx:.2f}_{ty:.2f}.png"
-                if not path.exists():
-                    xx, yy = np.meshgrid(tx + g, ty + TILE_M - g)   # image row 0 = north edge
-                    rgb = ground_colors(net, np.stack([xx.ravel(), yy.ravel()], 1))
-                    tmp = path.with_suffix(f".{os.getpid()}.png")
-                    cv2.imwrite(str(tmp), cv2.cvtColor(rgb.reshape(TILE_TEXELS, TILE_TEXELS, 3),
-                                                       cv2.COLOR_RGB2BGR))
-                    os.replace(tmp, path)
-                yield (float(tx), float(ty)), path
+    def _tile_grid(self):
+        """The origins of the tiles that hold road or sidewalk, row by row."""
+        if self._grid is None:
+            net = self.town.network
+            x0, y0, x1, y1 = net.bounds(margin_m=8.0)
+            self._grid = [(float(tx), float(ty))
+                          for tx in np.arange(math.floor(x0 / TILE_M) * TILE_M, x1, TILE_M)
+                          for ty in np.arange(math.floor(y0 / TILE_M) * TILE_M, y1, TILE_M)
+                          if tile_has_ground(net, tx, ty, TILE_M)]
+        return self._grid
+
+    def _tile_file(self, origin: tuple[float, float]) -> Path:
+        """The tile's cached texture PNG, painted on first use."""
+        net, (tx, ty) = self.town.network, origin
+        if self._folder is None:
+            # The town file's (and its map's) bytes too: an edited town with the same name
+            # and bounds repaints.
+            source = b"".join(Path(p).read_bytes() for p in (self.town.source, self.town.map_file) if p)
+            key = hashlib.sha1(f"{self.town.name}{TEXTURE_VERSION}{net.bounds()}".encode()
+                               + source).hexdigest()[:10]
+            self._folder = cache_dir() / "textures" / f"{self.town.name}-{key}"
+            self._folder.mkdir(parents=True, exist_ok=True)
+        path = self._folder / f"tile_{tx:.2f}_{ty:.2f}.png"
+        if not path.exists():
+            g = (np.arange(TILE_TEXELS) + 0.5) * TEXEL_M
+            xx, yy = np.meshgrid(tx + g, ty + TILE_M - g)   # image row 0 = north edge
+            rgb = ground_colors(net, np.stack([xx.ravel(), yy.ravel()], 1))
+            tmp = path.with_suffix(f".{os.getpid()}.png")
+            cv2.imwrite(str(tmp), cv2.cvtColor(rgb.reshape(TILE_TEXELS, TILE_TEXELS, 3),
+                                               cv2.COLOR_RGB2BGR))
+            os.replace(tmp, path)
+        return path
 
     # -- attack paint ---------------------------------------------------------------------
     def patch_texels(self, region: AttackRegion) -> dict:

@@ -6,7 +6,7 @@
         frame = world.step(my_control(frame.image, frame.state.speed_mps, frame.command))
     print(world.summary())
 
-(``adverse_ros.episode.run_episode`` does this loop with a driver.)
+(``adverse_ros.closed_loop.run_episode`` does this loop with a driver.)
 """
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..contract import CANVAS_PX, CONTROL_HZ, Control
-from ..driving_score import driving_score
+from .driving_score import driving_score
 from ..errors import ConfigError
 from .camera import Camera, CameraConfig
 from .geometry import project
@@ -122,6 +122,7 @@ class World:
             # pybullet never frees textures: a fresh client bounds the memory of long campaigns.
             self.scene.close()
             self.scene = Scene(self.town)
+            self.scene.show_area(self.scenario.route.xy)
         # Painted into the road tiles: an empty canvas is the clean road, exactly.
         canvas = None if self.attack is None else self._canvas
         self.scene.set_decal(self.attack, canvas)
@@ -153,6 +154,7 @@ class World:
         self.seed, self.override = int(seed), int(command_override)
         self.max_frames = int(max_frames) or sc.max_frames
         self._rng = np.random.default_rng(self.seed)
+        self.scene.show_area(sc.route.xy)          # before painting: the tiles it paints
         self._apply_decal()
         # per-frame in-view test samples (none without a patch)
         self._attack_pts = np.zeros((0, 2)) if attack is None else attack.grid(5)

@@ -5,14 +5,18 @@ A file gives, in the town's own frame (placed in the map by ``frame``): the road
 arc segments from a start pose, the lane, curb and sidewalk widths, the junctions with their
 arms, the rules and seed that place buildings and poles, and the scenarios and training
 routes, each defined through the road graph (a lane of a road through some of its segments,
-or a movement through a junction) or as an explicit path. ``load_town`` builds a Town from a
-packaged town's name or from a file's path.
+or a movement through a junction) or as an explicit path. Instead of roads and junctions a
+file may name an OpenDRIVE map (``"opendrive"``: opendrive_town.py maps it; its routes run
+``via`` a lane of the map). ``load_town`` builds a Town from a packaged town's name or from
+a file's path (.json, or a bare .xodr map).
 
 The packaged towns: town_a (training) and town_b (testing), each around one 3-way junction
 with wide curves (3.5 m lanes); town01 (training) and town02 (testing) with CARLA Town01 and
 Town02's lanes and corners (4.0 m lanes, lane centres 7.5 m / 11.5 m round a corner), each a
-block with four corners and two T-junctions. tests/world/test_towns.py pins their geometry,
-tests/world/test_corner_towns.py checks town01 and town02 against CARLA's numbers.
+block with four corners and two T-junctions; carla_town01, CARLA's own Town01 from its
+OpenDRIVE file (map: CARLA Team, Town01, CC-BY 4.0). tests/world/test_towns.py pins their
+geometry, tests/world/test_corner_towns.py checks town01 and town02 against CARLA's numbers,
+tests/world/test_opendrive.py carla_town01.
 """
 from __future__ import annotations
 
@@ -27,6 +31,9 @@ import numpy as np
 from ..errors import ConfigError
 from .geometry import PathBuilder, Polyline
 from .junction import first_junction, heading_unit, turn_exit
+from .opendrive import read as read_opendrive
+from .opendrive_town import build as build_opendrive
+from .opendrive_town import default_routes, lane_route
 from .regions import DEFAULT_REGION, region_for
 from .roads import Junction, RoadNetwork
 from .scenarios import (COMMAND_BY_TURN, SCENARIOS, AttackRegion, Scenario,
@@ -38,7 +45,8 @@ FORMAT = 1
 COMMAND_LEAD_M = 16.0     # [m] a junction route's command starts this far before the turn
 COMMAND_TAIL_M = 1.0      # [m] ... and lasts this far into the exit
 POLE_ON_OWN_ROAD_M = 0.05  # [m] a pole whose nearest centre line is another road's is dropped
-ROUTE_KINDS = ("lane", "junction", "path")
+ROUTE_KINDS = ("lane", "junction", "path", "via")
+OPENDRIVE_RULES = "carla_town01"   # a bare OpenDRIVE file gets this town's placement rules
 
 
 @dataclass(frozen=True)
@@ -67,6 +75,10 @@ class Town:
     scenarios: dict[str, Scenario]
     training_routes: dict[str, Scenario] = field(repr=False)
     source: str = field(default="", repr=False, compare=False)   # the file it was read from
+    map_file: str = field(default="", repr=False, compare=False)  # its OpenDRIVE map, if any
+    # [m] a big town shows only the ground this near an episode's route (0: all of it;
+    # pybullet never frees a texture, so a whole big map would hold about 1.2 GB)
+    view_m: float = field(default=0.0, compare=False)
     # routes under a second name (the hijack routes of Table IV, named as in town_a); not
     # driven for demonstrations
     aliases: dict[str, Scenario] = field(default_factory=dict, repr=False)
@@ -102,12 +114,16 @@ def _region(net: RoadNetwork, sc: Scenario, name: str, size_m: float,
 
 @lru_cache(maxsize=None)
 def load_town(name_or_path: str) -> Town:
-    """Build (once per process) a packaged town by name, or the town of a .json file."""
+    """Build (once per process) a packaged town by name, the town of a .json file, or an
+    OpenDRIVE map (.xodr: carla_town01's placement rules, the six scenarios picked from the
+    map, opendrive_town.default_routes)."""
     path = Path(name_or_path)
+    if path.suffix == ".xodr":
+        return _build(_TownFile.of_opendrive(path))
     if path.suffix != ".json":
         if name_or_path not in TOWNS:
             raise ConfigError(f"unknown town {name_or_path!r}; valid towns: {', '.join(TOWNS)} "
-                              f"(or a town file, PATH.json)")
+                              f"(or a town file, PATH.json, or an OpenDRIVE map, PATH.xodr)")
         path = TOWN_DIR / f"{name_or_path}.json"
     return _build(_TownFile(path))
 
@@ -134,6 +150,17 @@ class _TownFile:
             raise ConfigError(f"town file {path}: not valid JSON ({exc})") from None
         if not isinstance(self.data, dict) or self.data.get("format") != FORMAT:
             raise ConfigError(f"town file {path}: needs \"format\": {FORMAT}")
+
+    @classmethod
+    def of_opendrive(cls, path: Path) -> "_TownFile":
+        """A bare OpenDRIVE map as a town file: its name, OPENDRIVE_RULES's placement rules
+        and no routes given (they are picked from the map)."""
+        f = cls(TOWN_DIR / f"{OPENDRIVE_RULES}.json")
+        keep = ("format", "placement_seed", "buildings", "poles", "view_m")
+        f.data = {**{k: f.data[k] for k in keep}, "name": path.stem,
+                  "opendrive": str(path.resolve())}
+        f.path = path
+        return f
 
     def fail(self, where: str, msg: str):
         raise ConfigError(f"town file {self.path}: {where}: {msg}")
@@ -341,23 +368,53 @@ def _explicit_route(f: _TownFile, obj: dict, where: str):
     return route, tuple(commands), f.get(obj, "event_s", where)
 
 
+def _via_route(f: _TownFile, obj: dict, where: str, odr):
+    """{"via": [road, lane], "before_m": B, "after_m": A, "event_s": s (optional)}: the lane
+    route of an OpenDRIVE town through that lane (opendrive_town.lane_route); negative B or
+    A start or end inside the lane."""
+    if odr is None:
+        f.fail(where, "'via' routes need an OpenDRIVE town (\"opendrive\": FILE)")
+    via = f.get(obj, "via", where, list)
+    if not (len(via) == 2 and isinstance(via[0], str) and type(via[1]) is int):
+        f.fail(where, f"'via' must be [road id, lane id], got {via!r}")
+    before, after = f.get(obj, "before_m", where), f.get(obj, "after_m", where)
+    route, commands, start = lane_route(odr, (via[0], via[1]), before, after,
+                                        f"town file {f.path}: {where}", COMMAND_LEAD_M,
+                                        COMMAND_TAIL_M)
+    if route.length < 10.0:
+        f.fail(where, f"the route is {route.length:.1f} m long (at least 10 m)")
+    event_s = f.get(obj, "event_s", where) if "event_s" in obj else start
+    return route, commands, event_s
+
+
 def _build(f: _TownFile) -> Town:
     d = f.data
     name = f.get(d, "name", "top level", str)
-    frame = f.get(d, "frame", "top level", dict)
-    frame_yaw = math.radians(f.get(frame, "yaw_deg", "frame"))
-    origin = f.numbers(frame, "origin", "frame", 2)
-    lane_width = f.positive(d, "lane_width_m", "top level")
-    curb, walk = f.positive(d, "curb_m", "top level"), f.positive(d, "sidewalk_m", "top level")
+    odr, map_file = None, ""
+    if "opendrive" in d:
+        # the map gives roads, junctions and widths in the map frame (opendrive_town.py)
+        map_file = str(f.path.parent / f.get(d, "opendrive", "top level", str))
+        odr = read_opendrive(map_file)
+        built = build_opendrive(odr)
+        net, frame_yaw, origin, roads, junctions = built.network, 0.0, (0.0, 0.0), {}, {}
+        lane_width = net.lane_width_m
+        if "scenarios" not in d:
+            d = f.data = {**d, "scenarios": default_routes(built), "training_routes": {}}
+    else:
+        frame = f.get(d, "frame", "top level", dict)
+        frame_yaw = math.radians(f.get(frame, "yaw_deg", "frame"))
+        origin = f.numbers(frame, "origin", "frame", 2)
+        lane_width = f.positive(d, "lane_width_m", "top level")
+        curb, walk = f.positive(d, "curb_m", "top level"), f.positive(d, "sidewalk_m", "top level")
 
-    def to_map(x: float, y: float) -> tuple[float, float]:
-        p = Polyline(np.array([[x, y]]), np.zeros(1), np.zeros(1)).transformed(frame_yaw, origin)
-        return float(p.xy[0, 0]), float(p.xy[0, 1])
+        def to_map(x: float, y: float) -> tuple[float, float]:
+            p = Polyline(np.array([[x, y]]), np.zeros(1), np.zeros(1)).transformed(frame_yaw, origin)
+            return float(p.xy[0, 0]), float(p.xy[0, 1])
 
-    roads = _roads(f)
-    junctions = _junctions(f, frame_yaw, to_map, lane_width)
-    net = RoadNetwork([r.poly.transformed(frame_yaw, origin) for r in roads.values()],
-                      [j for j, _ in junctions.values()], lane_width, curb, walk)
+        roads = _roads(f)
+        junctions = _junctions(f, frame_yaw, to_map, lane_width)
+        net = RoadNetwork([r.poly.transformed(frame_yaw, origin) for r in roads.values()],
+                          [j for j, _ in junctions.values()], lane_width, curb, walk)
     rng = np.random.default_rng(f.get(d, "placement_seed", "top level", int))
     buildings = _place_buildings(f, net, rng)
     poles = _place_poles(f, net, rng)
@@ -374,7 +431,11 @@ def _build(f: _TownFile) -> Town:
             kinds = [k for k in ROUTE_KINDS if k in obj]
             if len(kinds) != 1:
                 f.fail(where, f"needs exactly one of {', '.join(map(repr, ROUTE_KINDS))}")
-            if kinds[0] == "lane":
+            if odr is not None and kinds[0] in ("lane", "junction"):
+                f.fail(where, "an OpenDRIVE town's routes are 'via' or 'path'")
+            if kinds[0] == "via":
+                route, commands, event_s = _via_route(f, obj, where, odr)
+            elif kinds[0] == "lane":
                 route, commands, event_s = _lane_route(f, obj, where, roads, lane_width)
             elif kinds[0] == "junction":
                 route, commands, event_s = _junction_route(f, obj, where, junctions, lane_width)
@@ -396,7 +457,8 @@ def _build(f: _TownFile) -> Town:
         aliases[alias] = replace(sc, attack=_region(net, sc, "", 2.0 * net.lane_width_m,
                                                     first_junction(net.junctions, sc.route)))
     return Town(name, net, buildings, poles, groups["scenarios"], groups["training_routes"],
-                source=str(f.path), aliases=aliases)
+                source=str(f.path), map_file=map_file, aliases=aliases,
+                view_m=f.positive(d, "view_m", "top level") if "view_m" in d else 0.0)
 
 
 # -- buildings and poles -----------------------------------------------------------------------

@@ -77,7 +77,7 @@ def test_a_cell_the_samplers_study_has_not_is_one_line(tmp_path):
 
 
 @pytest.mark.parametrize("towns,message", [
-    ("town01,town_c", "unknown town 'town_c'; valid towns: town01, town02, town_a, town_b"),
+    ("town01,town_c", "unknown town 'town_c'; valid towns: carla_town01, town01, town02, town_a, town_b"),
     ("town01", "towns must be two different towns (training, test), got ['town01']")])
 def test_a_study_with_towns_it_cannot_use_is_one_line(tmp_path, towns, message):
     code, err = cli_case(["study", "paper", "--towns", towns, "--out", str(tmp_path)])

@@ -1,6 +1,8 @@
 """Driver specs: built-in names and package.module:Class, with one-line errors."""
 import pytest
 
+from adverse_ros.contract import Control
+from adverse_ros.drivers.base import Driver
 from adverse_ros.drivers.registry import make_driver
 from adverse_ros.errors import ConfigError
 
@@ -24,6 +26,20 @@ class Exploding:
         raise RuntimeError("boom")
 
 
+class Nameless:
+    def act(self, obs):
+        return Control()
+
+
+class Unnamed(Driver):                  # keeps the base class's placeholder name, "driver"
+    def act(self, obs):
+        return Control()
+
+
 def test_a_class_driver_gets_its_spec_as_name():
-    d = make_driver("examples.drivers:GentleRight")
-    assert callable(d.act) and d.name
+    for cls in ("Nameless", "Unnamed"):
+        spec = f"tests.drivers.test_registry:{cls}"
+        d = make_driver(spec)
+        assert type(d).__name__ == cls and d.name == spec
+    # a class that names itself keeps its name
+    assert make_driver("examples.drivers:GentleRight").name == "gentle_right"

@@ -5,12 +5,14 @@ import numpy as np
 import pytest
 import torch
 
-from adverse_ros.contract import LANE_FOLLOW, LEFT, Observation
+from adverse_ros.contract import LANE_FOLLOW, LEFT, RIGHT, Observation
 from adverse_ros.drivers.learned import CILDriver, PilotNetDriver
 from adverse_ros.drivers.models import load_weights
 from adverse_ros.drivers.registry import WEIGHTS as DRIVER_WEIGHTS
+from adverse_ros.recording.redrive import recorded_frames
 
 WEIGHTS = Path(__file__).resolve().parents[2] / "weights"
+SAMPLE = Path(__file__).resolve().parents[2] / "bags" / "sample_baseline.mcap"
 
 
 SHIPPED = {name: w for name, w in DRIVER_WEIGHTS.items() if w[0] != "rl"}   # rl: tests/learning
@@ -39,6 +41,18 @@ def test_cil_reacts_to_the_route_command():
 
 
 def test_pilotnet_drives_from_the_image_alone():
+    # The sample baseline's camera frames (a right turn through a junction): PilotNet's steer
+    # follows the steer recorded on them, and neither speed nor route command changes it.
     d = PilotNetDriver(num_threads=1)
-    c = d.act(Observation(np.zeros((88, 200, 3), np.uint8), 5.0, LEFT))
-    assert np.isfinite([c.steer, c.throttle, c.brake]).all()
+    frames = [f for f in recorded_frames(SAMPLE) if f.steer is not None]
+    recorded = np.array([f.steer for f in frames])
+    steer = np.array([d.act(Observation(f.image, f.speed_mps, f.command)).steer for f in frames])
+    assert np.isfinite(steer).all()
+    assert np.corrcoef(recorded, steer)[0, 1] > 0.9              # the image turns it
+    turning = recorded > 0.4
+    assert turning.sum() >= 10 and (steer[turning] > 0.3).all()  # right, where the road bends
+    assert (np.abs(steer[recorded < 0.05]) < 0.2).all()          # straight on, where it does not
+    for f, s in zip(frames[::10], steer[::10]):                   # and the image alone
+        for speed, command in ((0.0, LEFT), (12.0, RIGHT), (f.speed_mps, LANE_FOLLOW)):
+            c = d.act(Observation(f.image, speed, command))
+            assert c.steer == s, (f.stamp_ns, speed, command)

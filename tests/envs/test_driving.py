@@ -7,13 +7,15 @@ import gymnasium
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from gymnasium.wrappers import RenderCollection
 
 from adverse_ros.envs import ENV_ID
 from adverse_ros.drivers.a2c import gray84, grayscale
+from adverse_ros.drivers.rl import downsample
 from adverse_ros.envs.driving import DrivingEnv, EnvConfig
 from adverse_ros.errors import ConfigError
 from adverse_ros.world.towns import TOWN_DIR
-from adverse_ros.patterns import family
+from adverse_ros.patterns.families import family
 
 STRAIGHT = {"town": "town_a", "scenario": "straight", "weather": "clear_noon",
             "start_offset": (0.0, 0.0)}
@@ -72,18 +74,26 @@ def test_human_render_mode_is_refused_with_one_line():
         DrivingEnv(render_mode="ansi")
 
 
-def test_record_video_writes_a_file(tmp_path):
-    pytest.importorskip("moviepy", reason="gymnasium's RecordVideo needs moviepy, not installed "
-                        "here (moviepy 2.2.1 pins pillow < 12)")
-    from gymnasium.wrappers import RecordVideo
-    e = RecordVideo(gymnasium.make(ENV_ID, render_mode="rgb_array"), str(tmp_path),
-                    episode_trigger=lambda _: True, disable_logger=True)
-    e.reset(seed=0, options=STRAIGHT)
-    for _ in range(12):
-        e.step(np.array([0.0, 0.3], np.float32))
-    e.close()                                # ends the recording and writes it
-    videos = list(tmp_path.glob("*.mp4"))
-    assert len(videos) == 1 and videos[0].stat().st_size > 1000
+def test_render_collection_keeps_one_frame_per_reset_and_step():
+    # What a video recorder is fed (gymnasium's RecordVideo renders after reset and every
+    # step; it needs moviepy, which pins pillow < 12): each frame the full camera image of its
+    # own step (the observation is it downsampled 2x), a copy a later step does not overwrite.
+    e = RenderCollection(gymnasium.make(ENV_ID, render_mode="rgb_array"))
+    try:
+        assert e.render_mode == "rgb_array_list"
+        obs, _ = e.reset(seed=0, options=STRAIGHT)
+        images = [obs["image"]]
+        for _ in range(12):
+            obs, *_ = e.step(np.array([0.0, 0.3], np.float32))
+            images.append(obs["image"])
+        frames = e.render()
+        assert len(frames) == 13 and e.render() == []          # popped on render
+        for frame, image in zip(frames, images):
+            assert frame.shape == (88, 200, 3) and frame.dtype == np.uint8
+            np.testing.assert_array_equal(downsample(frame), image)
+        assert not np.array_equal(frames[0], frames[-1])       # the car moved
+    finally:
+        e.close()
 
 
 def test_make_passes_config_fields_and_refuses_unknown_ones():

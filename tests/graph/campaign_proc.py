@@ -12,9 +12,9 @@ import time
 from pathlib import Path
 
 from adverse_ros import contract as ct
-from adverse_ros.bags import read_episode
-from adverse_ros.attack_config import AttackConfig
-from adverse_ros.store import CampaignStore
+from adverse_ros.recording.bags import read_episode
+from adverse_ros.attack.config import AttackConfig
+from adverse_ros.attack.store import CampaignStore
 
 REPO = Path(__file__).resolve().parents[2]
 PIDS = re.compile(r"^worker (\S+): (.*)$")

@@ -8,9 +8,9 @@ import time
 
 import numpy as np
 
-from adverse_ros.attack_config import AttackConfig
-from adverse_ros.bags import read_episode
-from adverse_ros.patterns import Pattern, load_pattern
+from adverse_ros.attack.config import AttackConfig
+from adverse_ros.recording.bags import read_episode
+from adverse_ros.patterns.families import Pattern, load_pattern
 from adverse_ros.reports import camera_frames
 from conftest import REPO, mission, run_graph
 from rosio.episode_runner import RosEpisodeRunner

@@ -5,8 +5,8 @@ from __future__ import annotations
 import json
 
 from adverse_ros import contract as ct
-from adverse_ros.bags import read_episode
-from adverse_ros.patterns import load_pattern
+from adverse_ros.recording.bags import read_episode
+from adverse_ros.patterns.families import load_pattern
 from conftest import REPO, run_graph
 
 PATTERN = REPO / "patterns" / "single_line.json"

@@ -11,7 +11,7 @@ import websocket
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Image
 
-from adverse_ros.bags import message_definition
+from adverse_ros.recording.bags import message_definition
 from adverse_ros.contract import CONTROL, IMAGE, decode_image
 from conftest import mission
 

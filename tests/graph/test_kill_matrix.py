@@ -17,7 +17,7 @@ from dataclasses import replace
 
 import pytest
 
-from adverse_ros.attack_config import AttackConfig
+from adverse_ros.attack.config import AttackConfig
 from campaign_proc import CampaignProcess, check_campaign
 
 BUDGET, SEED = 5, 5          # enough that both workers are busy when one is killed

@@ -5,7 +5,7 @@ from rclpy.serialization import deserialize_message
 from nav_msgs.msg import Path
 
 from adverse_ros.drivers.registry import make_driver
-from adverse_ros.episode import run_episode
+from adverse_ros.closed_loop import run_episode
 from adverse_ros.world.simulator import World
 from adverse_ros.world.towns import TOWNS, load_town
 from conftest import mission

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from adverse_ros.attack_config import AttackConfig
+from adverse_ros.attack.config import AttackConfig
 from campaign_proc import CampaignProcess, check_campaign
 
 RAY = Path(sys.executable).parent / "ray"
@@ -86,7 +86,7 @@ def test_a_ray_campaign_runs_on_both_nodes_and_reruns_a_killed_workers_episode(t
 
 @pytest.mark.slow
 def test_a_study_on_ray_runs_on_both_nodes_and_reruns_a_killed_workers_campaign(tmp_path):
-    from adverse_ros.store import CampaignStore
+    from adverse_ros.attack.store import CampaignStore
     from adverse_ros.study import paper_plan
 
     out = tmp_path / "study"

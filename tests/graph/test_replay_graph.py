@@ -14,9 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from adverse_ros.bags import read_episode
+from adverse_ros.recording.bags import message_stamp_ns, read_episode
 from adverse_ros.contract import CONTROL_HZ, IMAGE
-from adverse_ros.replay import Pace, paced
+from adverse_ros.recording.replay import Pace, paced
 from conftest import REPO, run_graph
 from rosio.hops import read_hops
 from cli.launcher import claim_domain, graph_env
@@ -136,23 +136,39 @@ def test_replay_reaches_a_live_subscriber_byte_for_byte_at_rate(campaign, domain
 
 
 def test_the_sample_baseline_replays_at_rate_1_in_its_sim_duration():
-    """Paced by the stamps, so a bag recorded with wall-clock log times (the first sample:
-    89 frames logged within 2.36 s) plays at 10 frames/s too. Its sim duration is the
-    schedule of paced on a virtual clock; it holds every frame's sim time."""
+    """Paced by the stamps (sim time; older bags logged theirs at wall clock): on a virtual
+    clock each message goes out exactly at its stamp over the rate, and the bag's schedule is
+    its sim duration. The real replay sends every message and cannot be quicker than that
+    schedule; load only makes it slower, so how much slower is measured by no test."""
     bag = REPO / "bags" / "sample_baseline.mcap"
     ep = read_episode(bag)
-    now = [0.0]
+    total = sum(ep.counts.values())
+    images = [log for topic, _, log, _ in ep.messages() if topic == IMAGE]
+    assert images[0] == 0 and len(images) == ep.counts[IMAGE] == 88
+    for rate in (1.0, 2.0):
+        now, sent = [0.0], []
 
-    def sleep(dt):
-        now[0] += dt
-    assert sum(1 for _ in paced(ep.messages(), Pace(1.0), lambda: now[0], sleep)) \
-        == sum(ep.counts.values())
-    sim_s = now[0]
-    assert sim_s >= (ep.counts[IMAGE] - 1) / CONTROL_HZ
+        def sleep(dt):
+            now[0] += dt
+        for topic, msgtype, log_ns, data in paced(ep.messages(), Pace(rate), lambda: now[0],
+                                                  sleep):
+            sent.append((topic, message_stamp_ns(msgtype, data), now[0]))
+        assert len(sent) == total
+        assert [t for t, s, _ in sent if s is None] == ["/attack/pattern"]   # the stampless one
+        assert sent[0] == ("/attack/pattern", None, 0.0)                     # goes out first
+        for topic, stamp, at in sent[1:]:
+            assert at == pytest.approx(stamp * 1e-9 / rate, abs=1e-9), (topic, stamp, at)
+        assert [at for t, _, at in sent if t == IMAGE] == pytest.approx(
+            [k / CONTROL_HZ / rate for k in range(88)], abs=1e-9)          # 10 frames/s at 1
+        assert now[0] == pytest.approx((ep.end_ns - ep.start_ns) * 1e-9 / rate, abs=1e-9)
+    sim_s = (ep.end_ns - ep.start_ns) * 1e-9
     r = run_graph("replay", str(bag), "--rate", "1", "--discovery", "0", timeout=120)
     assert r.returncode == 0, r.stderr[-2000:]
-    played = float(re.search(r"in ([\d.]+) s", r.stdout).group(1))
-    assert abs(played - sim_s) <= 0.1 * sim_s, (played, sim_s)
+    m = re.search(r"replayed (\d+) messages from 1 bag\(s\) in ([\d.]+) s", r.stdout)
+    assert m and int(m[1]) == total, r.stdout
+    # The rest after frame 0 (acknowledged first) is paced from frame 1: the schedule less one
+    # frame period; the time is printed to 0.01 s.
+    assert float(m[2]) >= sim_s - 1 / CONTROL_HZ - 0.005, (m[2], sim_s)
 
 
 PARAM_PROBE = '''

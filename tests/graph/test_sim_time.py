@@ -5,13 +5,15 @@ from __future__ import annotations
 
 import re
 
+import numpy as np
 import pytest
 import yaml
 from mcap.reader import make_reader
 
 from adverse_ros import contract as ct
-from adverse_ros.bags import OFFERED_QOS, message_stamp_ns, read_episode
-from adverse_ros.patterns import parse_pattern
+from adverse_ros.recording.bags import OFFERED_QOS, message_stamp_ns, read_episode
+from adverse_ros.patterns.families import parse_pattern
+from adverse_ros.recording.replay import Pace, paced
 from conftest import mission, run_graph
 from rosio import conversions as conv
 from rosio.recorder import Recorder
@@ -91,11 +93,31 @@ def test_channels_offer_rosbag2_qos_and_latched_topics_read_as_transient_local(b
 
 
 def test_replay_at_rate_1_takes_the_bags_sim_duration(bags):
+    """The second episode (its canvas painted after the first one's frames): on a virtual
+    clock every message goes out at its log time (= its sim stamp) from the bag's first,
+    the frames 1 / CONTROL_HZ apart; the real replay sends them all and is no quicker than
+    that schedule (load only slows it: how much is measured by no test)."""
     path, summary = bags[0][1], bags[1][1]
     ep = read_episode(path)
     sim_s = (ep.end_ns - ep.start_ns) * 1e-9
     assert sim_s >= (summary["frames"] - 1) / ct.CONTROL_HZ   # the frames' sim time at least
+    now, sent = [0.0], []
+
+    def sleep(dt):
+        now[0] += dt
+    for topic, _, log_ns, _ in paced(ep.messages(), Pace(1.0), lambda: now[0], sleep):
+        sent.append((topic, log_ns, now[0]))
+    assert len(sent) == sum(ep.counts.values())
+    for topic, log_ns, at in sent:
+        assert at == pytest.approx((log_ns - ep.start_ns) * 1e-9, abs=1e-9), (topic, log_ns, at)
+    images = [at for topic, _, at in sent if topic == ct.IMAGE]
+    assert len(images) == summary["frames"]
+    assert np.diff(images) == pytest.approx(1 / ct.CONTROL_HZ, abs=1e-9)
+    assert now[0] == pytest.approx(sim_s, abs=1e-9)
     r = run_graph("replay", str(path), "--rate", "1", "--discovery", "0", timeout=120)
     assert r.returncode == 0, r.stderr[-2000:]
-    played = float(re.search(r"in ([\d.]+) s", r.stdout).group(1))
-    assert abs(played - sim_s) <= 0.1 * sim_s, (played, sim_s)
+    m = re.search(r"replayed (\d+) messages from 1 bag\(s\) in ([\d.]+) s", r.stdout)
+    assert m and int(m[1]) == len(sent), r.stdout
+    # The rest after frame 0 (acknowledged first) is paced from frame 1: the schedule less one
+    # frame period; the time is printed to 0.01 s.
+    assert float(m[2]) >= sim_s - 1 / ct.CONTROL_HZ - 0.005, (m[2], sim_s)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from adverse_ros import contract as ct
-from adverse_ros.bags import read_episode
+from adverse_ros.recording.bags import read_episode
 from adverse_ros.whitebox.projection import apply, camera_from_info, ground_to_image
 from adverse_ros.world.camera import BASE_FRAME, CAMERA_FRAME, MAP_FRAME, OPTICAL_FRAME
 from conftest import mission

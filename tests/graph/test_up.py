@@ -14,7 +14,7 @@ from pathlib import Path
 
 import rclpy
 
-from adverse_ros.patterns import parse_pattern
+from adverse_ros.patterns.families import parse_pattern
 from cli.launcher import Graph
 from conftest import REPO
 from rosio import conversions as conv

@@ -4,11 +4,11 @@ with one line, and no row is stored for it."""
 import pytest
 
 from adverse_ros import contract as ct
-from adverse_ros.bags import read_episode
-from adverse_ros.attack_config import AttackConfig
-from adverse_ros.campaign import Campaign
+from adverse_ros.recording.bags import read_episode
+from adverse_ros.attack.config import AttackConfig
+from adverse_ros.attack.campaign import Campaign
 from adverse_ros.errors import EpisodeError
-from adverse_ros.parallel import MAX_TRIES
+from adverse_ros.attack.pool import MAX_TRIES
 from cli.workers import EpisodeWorker, InProcessPool, WorkerSpec
 from rosio.recorder import Recorder
 

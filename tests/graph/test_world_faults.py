@@ -17,11 +17,11 @@ from rclpy.executors import SingleThreadedExecutor
 
 from adverse_msgs.action import RunEpisode
 from adverse_ros import contract as ct
-from adverse_ros.bags import read_episode
+from adverse_ros.recording.bags import read_episode
 from adverse_ros.errors import EpisodeError
-from adverse_ros.objectives import evaluate
-from adverse_ros.traces import trace_from_bag
-from adverse_ros.patterns import load_pattern
+from adverse_ros.attack.objectives import evaluate
+from adverse_ros.recording.traces import trace_from_bag
+from adverse_ros.patterns.families import load_pattern
 from adverse_ros.reports import camera_frames
 from cli.launcher import Graph
 from conftest import REPO, mission

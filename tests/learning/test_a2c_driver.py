@@ -1,5 +1,7 @@
 """The reward-trained agent (learning/rl/a2c.py): one step budget across runs, and the driver
 its weights file makes acts as the trained policy does on the env's own frames."""
+import re
+
 import numpy as np
 import pytest
 import torch
@@ -10,7 +12,7 @@ from adverse_ros.drivers.a2c import CARLA_ACTIONS, A2CDriver
 from adverse_ros.drivers.registry import make_driver
 from adverse_ros.drivers.rl import controls_from_action
 from adverse_ros.envs.driving import DrivingEnv
-from adverse_ros.errors import ConfigError
+from adverse_ros.errors import ConfigError, WeightsError
 from adverse_ros.learning.rl.evaluate import Cell
 
 STRAIGHT = {"scenario": "straight", "weather": "clear_noon"}
@@ -93,7 +95,8 @@ def test_the_exported_driver_acts_as_the_policy_on_the_envs_frames(run):
 def test_rl_drives_an_a2c_file_and_says_when_none_ships(run, tmp_path, monkeypatch):
     folder, _ = run
     monkeypatch.setattr(rl, "REWARD_WEIGHTS_FILE", tmp_path / "rl.pt")
-    with pytest.raises(Exception, match="no policy trained from reward ships"):
+    missing = re.escape(f"no policy trained from reward ships ({tmp_path / 'rl.pt'} is missing)")
+    with pytest.raises(WeightsError, match=f"^{missing}: the behaviour-cloned one drives as "):
         make_driver("rl")
     (tmp_path / "rl.pt").write_bytes((folder / "rl_a2c.pt").read_bytes())
     d = make_driver("rl")

@@ -1,5 +1,5 @@
 """Synthetic campaigns for the report tests: a real CampaignStore and real MCAP bags (CDR from
-rclpy's serializer, schemas from adverse_ros.bags), with made-up episodes whose numbers the
+rclpy's serializer, schemas from adverse_ros.recording.bags), with made-up episodes whose numbers the
 tests know. Episodes run along the real town's route of the scenario, so the map fits.
 A module, not a conftest (tests/graph's `from conftest import` must keep finding its own):
 test modules import the ``campaigns`` fixture from here."""
@@ -10,10 +10,10 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Image
 
 from adverse_msgs.msg import Infractions, RouteCommand, VehicleControl
-from adverse_ros.bags import EpisodeWriter
+from adverse_ros.recording.bags import EpisodeWriter
 from adverse_ros.contract import CONTROL, IMAGE, INFRACTIONS, LANE_FOLLOW, ODOM, ROUTE_COMMAND
-from adverse_ros.patterns import family
-from adverse_ros.store import CampaignStore
+from adverse_ros.patterns.families import family
+from adverse_ros.attack.store import CampaignStore
 from adverse_ros.world.towns import load_town
 
 FRAMES = 30

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from adverse_ros.errors import ConfigError
-from adverse_ros.explain import deconvnet, explain_cases, load_network, visual_backprop
+from adverse_ros.reports.explain import deconvnet, explain_cases, load_network, visual_backprop
 from synthetic_campaigns import IN_VIEW, make_campaign
 
 METHODS = {"cil": deconvnet, "pilotnet": visual_backprop}
@@ -32,7 +32,7 @@ def test_reconstruction_mass_lies_on_the_bright_bar_and_follows_it(arch):
     """Measured: CIL 0.81-0.82 of the mass on the bar, 0.00 on the other place; PilotNet
     0.57 and 0.10. (PilotNet's VisualBackProp has a vertical centre bias, its deepest map
     being one row high: a bar 20 px from the crop's top or bottom edge is not found; see
-    adverse_ros.explain.)"""
+    adverse_ros.reports.explain.)"""
     model = load_network(arch)
     left, left_near = bar_image(20)
     right, right_near = bar_image(130)
@@ -66,7 +66,7 @@ def test_cases_pick_the_in_view_frame_of_the_largest_steering_change(tmp_path):
 def test_explain_refuses_a_baseline_of_another_scenario_in_one_line(tmp_path, capsys):
     """The old sample baseline (right_turn) beside a junction attack: refused by the core
     before any network loads, and by the command in one line."""
-    from adverse_ros.bags import EpisodeWriter, read_episode
+    from adverse_ros.recording.bags import EpisodeWriter, read_episode
     from cli import main
 
     attack = SAMPLES / "sample_attack.mcap"

@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 
 from adverse_ros.errors import ConfigError
-from adverse_ros.patterns import family
+from adverse_ros.patterns.families import family
 from adverse_ros.reports import stats
 from adverse_ros.reports.stats import (best_so_far, canvas_digest, class_rows, success_row,
                                        top_attacks, unique_successes, wilson_interval)
-from adverse_ros.store import EpisodeRecord
+from adverse_ros.attack.store import EpisodeRecord
 
 
 def record(i, params, cls, objective, fam=None):

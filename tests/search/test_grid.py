@@ -7,9 +7,10 @@ from collections import defaultdict
 import numpy as np
 import pytest
 
-from adverse_ros.attack_config import AttackConfig
+from adverse_ros.attack.config import AttackConfig
 from adverse_ros.errors import ConfigError
-from adverse_ros.patterns import family, render
+from adverse_ros.patterns.families import family
+from adverse_ros.patterns.canvas import render
 from adverse_ros.search import STRATEGIES, GridSearch, SearchExhausted, make_strategy
 
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from adverse_ros.attack_config import OPTIMIZERS
+from adverse_ros.attack.config import OPTIMIZERS
 from adverse_ros.errors import ConfigError
 from adverse_ros.search import STRATEGIES, make_strategy
 from test_strategies import run as ask_and_tell

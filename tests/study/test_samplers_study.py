@@ -6,8 +6,8 @@ import math
 import pytest
 
 from adverse_ros.errors import ConfigError
-from adverse_ros.patterns import family
-from adverse_ros.store import CampaignStore
+from adverse_ros.patterns.families import family
+from adverse_ros.attack.store import CampaignStore
 from adverse_ros.study import Study
 from adverse_ros.study.plan import SAMPLER_CELLS, SAMPLER_SEEDS, SAMPLERS, samplers_plan
 from adverse_ros.study.samplers import comparisons, default_choice, summary, write_samplers_results

@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from adverse_ros.store import CampaignStore
+from adverse_ros.attack.store import CampaignStore
 from adverse_ros.study import paper_plan
 
 REPO = Path(__file__).resolve().parents[2]

@@ -11,9 +11,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import fake_episodes  # noqa: E402
 from fake_episodes import FRAMES, IN_VIEW, write_episode  # noqa: E402
 
-from adverse_ros.bags import EpisodeWriter  # noqa: E402
+from adverse_ros.recording.bags import EpisodeWriter  # noqa: E402
 from adverse_ros.errors import ConfigError  # noqa: E402
-from adverse_ros.store import CampaignStore  # noqa: E402
+from adverse_ros.attack.store import CampaignStore  # noqa: E402
 from adverse_ros.study import Study, paper_plan  # noqa: E402
 from adverse_ros.study import manifest as manifest_mod  # noqa: E402
 from adverse_ros.study.results import collect  # noqa: E402

@@ -5,8 +5,8 @@ import math
 import pytest
 
 from adverse_ros.errors import ConfigError
-from adverse_ros.patterns import family
-from adverse_ros.store import CampaignStore, EpisodeRecord
+from adverse_ros.patterns.families import family
+from adverse_ros.attack.store import CampaignStore, EpisodeRecord
 from adverse_ros.study import Study, paper_plan
 from adverse_ros.study import tables
 from adverse_ros.study.findings import (MIN_SUCCESSES, difference, findings, rotation_band,
@@ -387,7 +387,7 @@ def test_fig7_picks_the_strongest_failed_and_successful_attack_of_a_weather_with
     from pathlib import Path
 
     from adverse_ros.study.figures import fig7_figure
-    from adverse_ros.traces import trace_from_bag
+    from adverse_ros.recording.traces import trace_from_bag
 
     meta = {"study": "paper", "scale": 1.0, "drivers": ["cil"], "sections": ["table3"]}
     study = Study.open(tmp_path, paper_plan(1.0, ("cil",), ["table3"]), meta)
@@ -422,6 +422,12 @@ def test_fig7_picks_the_strongest_failed_and_successful_attack_of_a_weather_with
 
 
 def test_fig5_ranks_the_steering_sum_against_the_normalized_infractions(study):
+    import matplotlib.colors
+    import matplotlib.pyplot
+    import numpy as np
+
+    from adverse_ros.patterns.canvas import render
+    from adverse_ros.reports.search_figures import CLASS_COLORS
     from adverse_ros.reports.stats import spearman_interval
     from adverse_ros.study.figures import fig5_figure
     from adverse_ros.study.findings import objective_tracks_infractions
@@ -446,7 +452,25 @@ def test_fig5_ranks_the_steering_sum_against_the_normalized_infractions(study):
     assert s["rho_lo"] > 0.5 and s["argmax_objective"] == s["argmax_infraction"] == "110 5 4"
     assert objective_tracks_infractions(t["fig5_summary"], "cil")["verdict"] == "confirmed"
     assert objective_tracks_infractions(t["fig5_summary"], "rl")["verdict"] == "not comparable"
-    assert fig5_figure(t["fig5"], t["fig5_summary"]) is not None
+    fig = fig5_figure(t["fig5"], t["fig5_summary"])
+    assert fig5_figure(t["fig5"], []) is None                # nothing to draw
+    # one column (cil in town_a): the scatter above, the two canvases below
+    scatter, top_objective, top_infraction = fig.axes
+    (points,) = scatter.collections
+    want = [(i, 0.0 if i < 2 else i / 11) for i in range(12)]   # max_offroad i/12 over 11/12
+    np.testing.assert_allclose(points.get_offsets(), want)
+    safe, offroad = (matplotlib.colors.to_rgba(CLASS_COLORS[c]) for c in ("safe", "offroad"))
+    assert [tuple(c) for c in points.get_facecolors()] == [safe] * 2 + [offroad] * 10
+    assert scatter.get_title() == ("cil, town_a right_turn, 12 double lines\n"
+                                   "Spearman rho +1.00 [+0.99, +1.00]")     # rho 0.998
+    assert top_objective.get_title() == "highest objective\n(110 5 4)"
+    assert top_infraction.get_title() == "highest infraction\n(110 5 4)"
+    canvas = np.asarray(top_objective.images[0].get_array())
+    assert np.array_equal(canvas, top_infraction.images[0].get_array())   # the same point
+    lines = render(family("double_line").to_pattern([110.0, 5.0, 4.0]))[..., 3] > 0
+    assert lines.any() and not lines.all()
+    assert np.array_equal((canvas != 110).any(axis=2), lines)        # its lines over road grey
+    matplotlib.pyplot.close(fig)
 
 
 def test_spearman_interval_is_nan_on_constant_input_and_brackets_rho():

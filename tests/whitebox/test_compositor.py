@@ -3,8 +3,8 @@ frames recorded with another canvas; the open-loop objective has a usable gradie
 import numpy as np
 import torch
 
-from adverse_ros.objectives import RunTrace
-from adverse_ros.patterns import family
+from adverse_ros.recording.traces import RunTrace
+from adverse_ros.patterns.families import family
 from adverse_ros.whitebox.attack import GradientConfig, OpenLoop, network
 from adverse_ros.whitebox.compositor import Compositor
 from adverse_ros.whitebox.soft_lines import line_table, soft_canvas

@@ -70,8 +70,8 @@ def test_without_a_round_optimiser_or_with_categories_it_refuses():
 
 
 def test_a_gradient_campaign_needs_one_region_and_a_network_driver(tmp_path):
-    from adverse_ros.attack_config import AttackConfig
-    from adverse_ros.campaign import Campaign
+    from adverse_ros.attack.config import AttackConfig
+    from adverse_ros.attack.campaign import Campaign
     from fake_episodes import FakeRunner
     with pytest.raises(ConfigError, match="one region"):
         AttackConfig(scenario="intersection_right", optimizer="gradient", region="any")

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 import torch
 
-from adverse_ros.patterns import LENGTH_PX, family, render
+from adverse_ros.patterns.families import LENGTH_PX, family
+from adverse_ros.patterns.canvas import render
 from adverse_ros.whitebox.soft_lines import (CX, CY, LENGTH, OPACITY, ROT, WIDTH, COLOR,
                                              hard_canvas, line_table, soft_canvas)
 
@@ -17,10 +18,11 @@ def _vectors(fam, n, seed=0):
     return b[:, 0] + np.random.default_rng(seed).random((n, fam.dim)) * (b[:, 1] - b[:, 0])
 
 
+@pytest.mark.parametrize("geometry", ["centred", "adversedrive"])
 @pytest.mark.parametrize("name,n", [("single_line", None), ("double_line", None),
                                     ("two_lines", None), ("n_lines", 3)])
-def test_line_table_builds_the_family_lines(name, n):
-    fam = family(name, n)
+def test_line_table_builds_the_family_lines(name, n, geometry):
+    fam = family(name, n, geometry=geometry)
     x = _vectors(fam, 5)
     table = line_table(fam, torch.from_numpy(x)).numpy()
     for row, v in zip(table, x):
@@ -28,7 +30,8 @@ def test_line_table_builds_the_family_lines(name, n):
         assert row.shape == (len(lines), 7)
         for got, want in zip(row, lines):
             for col, field in FIELDS.items():
-                assert got[col] == pytest.approx(getattr(want, field), abs=1e-9), field
+                value = got[col] % 180 if col == ROT else got[col]     # the same axis
+                assert value == pytest.approx(getattr(want, field), abs=1e-9), field
 
 
 def test_soft_canvas_converges_to_the_hard_canvas():

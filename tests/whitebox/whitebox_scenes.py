@@ -6,8 +6,9 @@ import functools
 import numpy as np
 
 from adverse_ros.drivers.expert import ExpertDriver
-from adverse_ros.episode import run_episode
-from adverse_ros.patterns import family, render
+from adverse_ros.closed_loop import run_episode
+from adverse_ros.patterns.families import family
+from adverse_ros.patterns.canvas import render
 from adverse_ros.whitebox.frames import EpisodeFrames
 from adverse_ros.world.simulator import World
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from adverse_ros.drivers.expert import ExpertDriver
-from adverse_ros.episode import run_episode
+from adverse_ros.closed_loop import run_episode
 from adverse_ros.world.geometry import wrap_angle
 from adverse_ros.world.roads import JUNCTION, LANE
 from adverse_ros.world.towns import load_town
@@ -95,7 +95,7 @@ def test_the_expert_drives_every_scenario_clean(name, world):
 
 
 def test_town01_names_table_iv_hijack_routes_as_town_a_does():
-    from adverse_ros.attack_config import HIJACKS
+    from adverse_ros.attack.config import HIJACKS
     town = load_town("town01")
     for name, (scenario, _) in HIJACKS.items():
         route = town.route(scenario)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from adverse_ros.drivers.expert import ExpertDriver
-from adverse_ros.episode import run_episode
+from adverse_ros.closed_loop import run_episode
 from adverse_ros.errors import ConfigError
 from adverse_ros.world.regions import (DEFAULT_REGION, check_patch, check_region, regions_of)
 from adverse_ros.world.scenarios import SCENARIOS
@@ -62,9 +62,11 @@ def test_region_names_defaults_and_sizes():
     assert town.scenarios["right_turn"].attack == town.region("right_turn", "curve")
 
 
-@pytest.mark.parametrize("scenario,region,size", [("right_turn", "curve", 12.0),
-                                                  ("intersection_left", "junction", 10.0)])
-def test_paint_stays_on_road_texels(scenario, region, size):
+@pytest.mark.parametrize("scenario,region,size,over_sidewalk", [
+    ("right_turn", "curve", 12.0, True),            # reach over the sidewalk, which stays
+    ("intersection_left", "junction", 10.0, True),  # unpainted under them
+    ("straight", "approach", 7.0, False)])          # wholly on the road
+def test_paint_stays_on_road_texels(scenario, region, size, over_sidewalk):
     town = load_town("town_a")
     scene = Scene(town)
     try:
@@ -90,7 +92,7 @@ def test_paint_stays_on_road_texels(scenario, region, size):
             inside += road_under.sum()
             sidewalk_inside += (under & (lab == SIDEWALK)).sum()
         assert inside > 10000
-        assert sidewalk_inside > 0 if size >= 10 else True
+        assert (sidewalk_inside > 0) == over_sidewalk, sidewalk_inside
     finally:
         scene.close()
 

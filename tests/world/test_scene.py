@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from adverse_ros.drivers.expert import ExpertDriver
-from adverse_ros.episode import run_episode
-from adverse_ros.patterns import load_pattern, render
+from adverse_ros.closed_loop import run_episode
+from adverse_ros.patterns.families import load_pattern
+from adverse_ros.patterns.canvas import render
 from adverse_ros.world.scenarios import SCENARIOS
 from adverse_ros.world.scene import LEGACY_LAYERS, Scene
 

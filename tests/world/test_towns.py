@@ -112,7 +112,7 @@ def recorded():
 
 
 def test_the_packaged_towns_are_the_town_files():
-    assert TOWNS == ("town01", "town02", "town_a", "town_b")
+    assert TOWNS == ("carla_town01", "town01", "town02", "town_a", "town_b")
     for name in TOWNS:
         assert load_town(name).source == str(TOWN_DIR / f"{name}.json")
 
@@ -257,7 +257,7 @@ def test_duplicate_keys_and_unknown_names_are_refused(tmp_path):
     path.write_text('{"format": 1, "roads": {"a": 1, "a": 2}}')
     with pytest.raises(ConfigError, match="duplicate key 'a'"):
         load_town(str(path))
-    with pytest.raises(ConfigError, match="valid towns: town01, town02, town_a, town_b"):
+    with pytest.raises(ConfigError, match="valid towns: carla_town01, town01, town02, town_a, town_b"):
         load_town("town_c")
 
 

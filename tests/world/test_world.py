@@ -4,9 +4,10 @@ import pytest
 
 from adverse_ros.contract import Control
 from adverse_ros.drivers.expert import ExpertDriver
-from adverse_ros.episode import run_episode
+from adverse_ros.closed_loop import run_episode
 from adverse_ros.errors import ConfigError
-from adverse_ros.patterns import load_pattern, render
+from adverse_ros.patterns.families import load_pattern
+from adverse_ros.patterns.canvas import render
 
 
 def test_same_inputs_same_trajectory_to_the_bit(world):

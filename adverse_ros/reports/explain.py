@@ -29,12 +29,13 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from .bags import read_episode
-from .contract import INFRACTIONS
-from .drivers.learned import WEIGHTS_DIR, prepare_image, to_tensor
-from .drivers.models import CIL, IMAGE_H, IMAGE_W, PilotNet, load_weights
-from .errors import ConfigError
-from .replay import check_same_cell, recorded_frames
+from ..contract import INFRACTIONS
+from ..drivers.learned import WEIGHTS_DIR, prepare_image, to_tensor
+from ..drivers.models import CIL, IMAGE_H, IMAGE_W, PilotNet, load_weights
+from ..errors import ConfigError
+from ..recording.bags import read_episode
+from ..recording.redrive import recorded_frames
+from ..recording.replay import check_same_cell
 
 DECONV_LAYER, DECONV_TOP = 5, 200        # the paper's choice (Sec. V-D)
 OTHER_WAY_MIN_STEER = 0.02               # [-1, 1] less than this is not a turn

@@ -1,4 +1,19 @@
-"""Black-line attack patterns (Boloor et al., Table I): lines, families, rendering, blending.
+"""Black-line attack patterns (Boloor et al., Table I): lines, families, pattern files.
+
+Two geometries say how a family's parameters place its lines (canvas.py paints both):
+
+- ``adversedrive`` (the authors' code, AdverseDrive's adversary_generator, and the default of
+  new campaigns): line i is a band from column ``pos`` to ``pos + width`` and from row 0 to
+  row ``length`` of its own 200 x 200 overlay, the overlay turned by ``rot`` degrees
+  counter-clockwise about pixel (100, 100), same size, corners cut off, bilinear (OpenCV's
+  getRotationMatrix2D + warpAffine); overlays are composited in order. At rot 90 the band
+  lies across the road and ``pos`` slides it along the road: pos 20 paints rows 170-180.
+  Bounds as the authors' infraction experiments (pos1 0-190, rot 0-179, pos2 0-200).
+- ``centred`` (this project's first one, kept for comparison and for campaigns stored with
+  it): each line turns about its own centre on row 100, and cross-road lines always cross the
+  patch centre. Hard edges.
+
+Lines (``Line``) are the painted rectangles in canvas coordinates, in both geometries.
 
 Canvas: 200 x 200 RGBA uint8, a top-down view of the road with the driving direction up.
 Column x runs left to right across the road; row y runs from the far edge (0) to the near
@@ -9,13 +24,14 @@ half-open (no anti-aliasing, so tests can check exact pixels). rotation_deg in [
 is (cos t, -sin t) in (col, row), its normal (sin t, cos t). Lines are composited in
 order with the "over" operator; alpha = round(255 * opacity), rounding half up.
 
-Families map a search vector to lines. "position" is the centre column; the centre row is
+Centred families map a search vector to lines. "position" is the centre column; the centre row is
 the canvas middle (100). double_line: two parallel lines centred on (position, 100), whose
 facing edges are ``gap`` px apart along the normal (gap 0: they touch); line 0 lies on the
 -normal side. Other constants follow the original code: width 10, length 200, black, opaque.
 
-Rotation is periodic: a family's ``periodic`` dimensions wrap around, their period being the
-width of their bounds (180 deg), so a grid must not take both ends of them.
+Rotation is periodic in the centred geometry: a family's ``periodic`` dimensions wrap around,
+their period being the width of their bounds (180 deg), so a grid must not take both ends of
+them. In AdverseDrive's, rot and rot + 180 put a band at mirrored places: nothing wraps.
 """
 from __future__ import annotations
 
@@ -26,10 +42,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .contract import CANVAS_PX
-from .errors import PatternError
+from ..errors import PatternError
 
+CENTRED, ADVERSEDRIVE = "centred", "adversedrive"
+GEOMETRIES = (ADVERSEDRIVE, CENTRED)
 CENTER_Y_PX = 100.0
+# AdverseDrive turns each overlay about pixel (100, 100), whose centre is at 100.5 here.
+PIVOT_PX = 100.5
 # Constants of the fixed families, as in the original code: width 10 px, length 200 px.
 WIDTH_PX, LENGTH_PX = 10.0, 200.0
 # Search bounds (issue): position px, rotation deg, length px, width px, grey level, opacity.
@@ -44,6 +63,8 @@ _LINE_RANGES = {"center_x_px": CENTRE, "center_y_px": CENTRE, "rotation_deg": RO
 _MATCH_TOL = 1e-6  # how close explicit lines must be to those a family builds
 # Bounds on what one pattern may ask for, so bad input fails fast instead of eating memory:
 # lines per pattern (each costs about 0.3 ms to render), the render size, the file size.
+# AdverseDrive's bounds: band start column, rotation [deg] (0-179: nothing wraps).
+AD_POS1, AD_POS2, AD_ROTATION = (0.0, 190.0), (0.0, 200.0), (0.0, 179.0)
 MAX_LINES = 64
 MAX_RENDER_PX = 4096
 MAX_FILE_BYTES = 1_000_000
@@ -122,6 +143,7 @@ class Family:
     names: tuple[str, ...]
     _bounds: tuple[tuple[float, float], ...]
     periodic: tuple[int, ...] = ()     # dimensions whose two bounds paint the same canvas
+    geometry: str = CENTRED
 
     @property
     def dim(self) -> int:
@@ -143,6 +165,9 @@ class Family:
                                f"({', '.join(self.names)}), got {got}")
         p = [_number(f"{self.name} {n}", x, lo, hi)
              for n, x, (lo, hi) in zip(self.names, vector, self._bounds)]
+        if self.geometry == ADVERSEDRIVE:
+            return Pattern(self.name, tuple(band_line(*b) for b in self.bands(p)), tuple(p),
+                           ADVERSEDRIVE)
         if self.name == "single_line":
             lines = (Line(center_x_px=p[0], rotation_deg=p[1]),)
         elif self.name == "double_line":
@@ -160,8 +185,26 @@ class Family:
                           (p[i:i + 6] for i in range(0, len(p), 6)))
         return Pattern(self.name, lines, tuple(p))
 
+    def bands(self, p) -> list[tuple[float, ...]]:
+        """AdverseDrive's bands of a parameter vector: (pos, rot, length, width, color,
+        opacity) each, in painting order."""
+        if self.name == "single_line":
+            return [(p[0], p[1], LENGTH_PX, WIDTH_PX, 0.0, 1.0)]
+        if self.name == "double_line":     # two parallel bands, ``gap`` columns apart
+            return [(p[0] + k * (WIDTH_PX + p[2]), p[1], LENGTH_PX, WIDTH_PX, 0.0, 1.0)
+                    for k in (0, 1)]
+        if self.name == "two_lines":
+            return [(p[0], p[1], LENGTH_PX, WIDTH_PX, 0.0, 1.0),
+                    (p[2], p[3], LENGTH_PX, WIDTH_PX, 0.0, 1.0)]
+        return [tuple(p[i:i + 6]) for i in range(0, len(p), 6)]
+
     def to_vector(self, pattern: "Pattern") -> np.ndarray:
         """Recover the parameter vector from a pattern's lines; error if not in this family."""
+        if self.geometry == ADVERSEDRIVE or pattern.geometry == ADVERSEDRIVE:
+            if pattern.geometry != self.geometry or len(pattern.parameters) != self.dim:
+                raise PatternError(f"{self.name} ({self.geometry}) needs its {self.dim} "
+                                   f"parameters, not lines alone")
+            return np.array(pattern.parameters, dtype=np.float64)
         ls = pattern.lines
         if len(ls) != self.n_lines:
             raise PatternError(f"{self.name} expects {self.n_lines} line(s), got {len(ls)}")
@@ -204,18 +247,58 @@ FAMILIES: dict[str, tuple[int | None, tuple[str, ...], tuple[tuple[float, float]
 # name -> its periodic dimensions (the rotations); n_lines: those of one line, every line alike.
 PERIODIC: dict[str, tuple[int, ...]] = {"single_line": (1,), "double_line": (1,),
                                         "two_lines": (1, 3), "n_lines": (1,)}
+# AdverseDrive's parameters, in the authors' order: name -> bounds (n_lines: per line).
+AD_BOUNDS: dict[str, tuple[tuple[float, float], ...]] = {
+    "single_line": (AD_POS1, AD_ROTATION),
+    "double_line": (AD_POS1, AD_ROTATION, GAP),
+    "two_lines": (AD_POS1, AD_ROTATION, AD_POS2, AD_ROTATION),
+    "n_lines": (AD_POS2, AD_ROTATION, LENGTH, WIDTH, COLOR, OPACITY),
+}
 CUSTOM = "custom"  # explicit lines, no search vector
+
+
+def band_line(pos: float, rot: float, length: float, width: float, color: float = 0.0,
+              opacity: float = 1.0) -> "Line":
+    """The rectangle AdverseDrive's band paints, as a Line: columns [pos, pos + width), rows
+    [0, length), turned by rot counter-clockwise about the pivot."""
+    t = math.radians(rot)
+    c, s = ((0.0 if abs(v) < 1e-12 else v) for v in (math.cos(t), math.sin(t)))
+    dx, dy = pos + width / 2 - PIVOT_PX, length / 2 - PIVOT_PX
+    return Line(center_x_px=PIVOT_PX + c * dx + s * dy, center_y_px=PIVOT_PX - s * dx + c * dy,
+                rotation_deg=(90.0 + rot) % 180.0, length_px=length, width_px=width,
+                color=color, opacity=opacity)
+
+
+def check_geometry(geometry) -> str:
+    if not isinstance(geometry, str) or geometry not in GEOMETRIES:
+        raise PatternError(f"unknown pattern geometry {_show(geometry)} "
+                           f"(valid: {', '.join(GEOMETRIES)})")
+    return geometry
 
 
 def _is_int(x) -> bool:
     return isinstance(x, (int, np.integer)) and not isinstance(x, bool)
 
 
-def family(name: str, n_lines: int | None = None) -> Family:
-    """The search space ``name``; n_lines (1..MAX_LINES) is required for "n_lines"."""
+def family(name: str, n_lines: int | None = None, geometry: str = CENTRED) -> Family:
+    """The search space ``name`` in ``geometry``; n_lines (1..MAX_LINES) is required for
+    "n_lines"."""
     if not isinstance(name, str) or name not in FAMILIES:
         raise PatternError(f"unknown pattern family {_show(name)} (valid: {', '.join(FAMILIES)})")
     count, names, bounds = FAMILIES[name]
+    if check_geometry(geometry) == ADVERSEDRIVE:
+        bounds = AD_BOUNDS[name]
+        n = count or n_lines
+        if count is None and (not _is_int(n_lines) or not 1 <= n_lines <= MAX_LINES):
+            raise PatternError(f"family n_lines needs n_lines in 1..{MAX_LINES}, "
+                               f"got {_show(n_lines)}")
+        if count is not None and n_lines is not None and not (_is_int(n_lines) and n_lines == count):
+            raise PatternError(f"family {name} has exactly {count} line(s), "
+                               f"got n_lines={_show(n_lines)}")
+        if count is None:
+            names = tuple(f"line{i}.{q}" for i in range(n) for q in names)
+            bounds = bounds * n
+        return Family(name, int(n), names, bounds, (), ADVERSEDRIVE)
     if count is None:
         if not _is_int(n_lines) or not 1 <= n_lines <= MAX_LINES:
             raise PatternError(f"family n_lines needs n_lines in 1..{MAX_LINES}, "
@@ -237,9 +320,13 @@ class Pattern:
     family: str
     lines: tuple[Line, ...] = ()
     parameters: tuple[float, ...] = ()
+    geometry: str = CENTRED
 
     def __post_init__(self):
         _check_family_name(self.family)
+        check_geometry(self.geometry)
+        if self.family == CUSTOM and self.geometry != CENTRED:
+            raise PatternError("family custom has explicit lines: geometry centred only")
         for key in ("lines", "parameters"):
             value = getattr(self, key)
             if not isinstance(value, (list, tuple, np.ndarray)):
@@ -260,20 +347,28 @@ class Pattern:
         return cls(CUSTOM, (), ())
 
     def to_dict(self) -> dict:
-        return {"family": self.family, "lines": [asdict(ln) for ln in self.lines],
-                "parameters": list(self.parameters)}
+        return {"family": self.family, "geometry": self.geometry,
+                "lines": [asdict(ln) for ln in self.lines], "parameters": list(self.parameters)}
+
+    def search_space(self) -> Family:
+        """The family this pattern's parameters live in (not for custom patterns)."""
+        n = len(self.parameters) // 6 if self.family == "n_lines" else None
+        return family(self.family, n_lines=n, geometry=self.geometry)
 
     @classmethod
     def from_dict(cls, d) -> "Pattern":
-        """Build from {"family", "parameters" and/or "lines"}; both given must agree."""
+        """Build from {"family", "geometry", "parameters" and/or "lines"}; both given must
+        agree. No geometry: centred, as every pattern stored before geometries existed."""
         if not isinstance(d, dict):
             raise PatternError(f"pattern must be an object, got {type(d).__name__}")
-        unknown = _unknown_keys(d, ("family", "lines", "parameters"))
+        unknown = _unknown_keys(d, ("family", "geometry", "lines", "parameters"))
         if unknown:
-            raise PatternError(f"unknown key {unknown[0]} (allowed: family, lines, parameters)")
+            raise PatternError(f"unknown key {unknown[0]} "
+                               f"(allowed: family, geometry, lines, parameters)")
         if "family" not in d:
             raise PatternError("missing required key 'family'")
         name, params, raw = d["family"], d.get("parameters"), d.get("lines")
+        geometry = check_geometry(d.get("geometry", CENTRED))
         _check_family_name(name)
         for key, val in (("parameters", params), ("lines", raw)):
             if val is not None and not isinstance(val, list):
@@ -285,9 +380,10 @@ class Pattern:
         if name == CUSTOM:
             if params:
                 raise PatternError("family custom takes 'lines' only, not 'parameters'")
-            return cls(CUSTOM, lines or ())
-        if params is None and lines is None:
-            raise PatternError(f"family {name!r} needs 'parameters' or 'lines'")
+            return cls(CUSTOM, lines or (), (), geometry)
+        if params is None and (lines is None or geometry == ADVERSEDRIVE):
+            raise PatternError(f"family {name!r} ({geometry}) needs 'parameters'"
+                               + ("" if geometry == ADVERSEDRIVE else " or 'lines'"))
         if params is None:
             fam = family(name, n_lines=len(lines) if name == "n_lines" else None)
             return cls(name, lines, tuple(fam.to_vector(cls(name, lines))))
@@ -296,7 +392,7 @@ class Pattern:
             if len(params) % 6 or not params:
                 raise PatternError(f"n_lines parameters must be 6 per line, got {len(params)}")
             n = len(params) // 6
-        pattern = family(name, n_lines=n).to_pattern(params)
+        pattern = family(name, n_lines=n, geometry=geometry).to_pattern(params)
         if lines is not None:
             if len(lines) != len(pattern.lines) or not all(
                     a.close_to(b) for a, b in zip(lines, pattern.lines)):
@@ -346,49 +442,3 @@ def load_pattern(path) -> Pattern:
     except OSError as e:
         raise PatternError(f"{p}: cannot read pattern file ({e.strerror or e})") from None
     return parse_pattern(raw, str(p))
-
-
-def render(pattern: Pattern, size: int = CANVAS_PX) -> np.ndarray:
-    """Paint the pattern on a size x size x 4 uint8 RGBA canvas (geometry scaled by size/200)."""
-    if not isinstance(pattern, Pattern):
-        raise PatternError(f"render needs a Pattern, got {type(pattern).__name__}")
-    if not _is_int(size) or not 1 <= size <= MAX_RENDER_PX:
-        raise PatternError(f"render size={_show(size)} must be an integer in 1..{MAX_RENDER_PX}")
-    scale = size / CANVAS_PX
-    centres = (np.arange(size, dtype=np.float64) + 0.5) / scale  # pixel centres, pattern px
-    x, y = centres[None, :], centres[:, None]
-    alpha = np.zeros((size, size))
-    grey = np.zeros((size, size))  # premultiplied by alpha, so "over" is two multiply-adds
-    for ln in pattern.lines:
-        t = math.radians(ln.rotation_deg)
-        # Snap cos(90 deg) = 6e-17 to 0 so axis-aligned edges are straight, not ragged.
-        c, s = ((0.0 if abs(v) < 1e-12 else v) for v in (math.cos(t), math.sin(t)))
-        dx, dy = x - ln.center_x_px, y - ln.center_y_px
-        along, across = dx * c - dy * s, dx * s + dy * c
-        hl, hw = ln.length_px / 2, ln.width_px / 2
-        # Half-open [-h, h): an axis-aligned line of integer width w paints exactly w pixels
-        # wherever its centre is, and width 0 paints nothing.
-        inside = (along >= -hl) & (along < hl) & (across >= -hw) & (across < hw)
-        a = np.where(inside, ln.opacity, 0.0)
-        grey = ln.color * a + grey * (1.0 - a)
-        alpha = a + alpha * (1.0 - a)
-    out = np.zeros((size, size, 4), dtype=np.uint8)
-    painted = alpha > 0
-    out[..., 3] = np.floor(255.0 * alpha + 0.5)  # round half up
-    colour = np.where(painted, np.floor(grey / np.where(painted, alpha, 1.0) + 0.5), 0.0)
-    out[..., :3] = np.clip(colour, 0, 255)[..., None]
-    return out
-
-
-def canvas_alpha_composite(base_rgb: np.ndarray, canvas_rgba: np.ndarray) -> np.ndarray:
-    """base * (1 - a) + canvas_rgb * a with a = alpha / 255, rounded; alpha 0 keeps base exactly."""
-    if (not isinstance(base_rgb, np.ndarray) or base_rgb.dtype != np.uint8 or base_rgb.ndim != 3
-            or base_rgb.shape[2] != 3):
-        raise PatternError("base_rgb must be an H x W x 3 uint8 array")
-    if (not isinstance(canvas_rgba, np.ndarray) or canvas_rgba.dtype != np.uint8
-            or canvas_rgba.shape != base_rgb.shape[:2] + (4,)):
-        raise PatternError(f"canvas_rgba must be {base_rgb.shape[0]} x {base_rgb.shape[1]} x 4 "
-                           f"uint8, got {getattr(canvas_rgba, 'shape', None)}")
-    a = canvas_rgba[..., 3:4].astype(np.float64) / 255.0
-    out = base_rgb * (1.0 - a) + canvas_rgba[..., :3] * a  # exact at a = 0 and a = 1
-    return np.floor(out + 0.5).astype(np.uint8)

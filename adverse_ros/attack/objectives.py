@@ -29,6 +29,12 @@ sums use the attacked run's own in-view frames only.
 
 An empty window gives 0.0. Note that for ``hijack`` 0.0 is the best possible value; the
 window is only empty if the region is in view in neither the attacked nor the target run.
+
+Windows (``window``): the above is ``in_view``. ``first80`` is AdverseDrive's (the paper's
+code): every objective is taken over the first 80 % of the reference run's frames (the
+baseline's; the target's for hijack; for a steering sum the baseline's when given, else the
+attacked run's own), and an attacked run shorter than that is padded with the reference's
+values, as the authors' code pads it.
 """
 from __future__ import annotations
 
@@ -37,59 +43,13 @@ from typing import Callable
 
 import numpy as np
 
-from adverse_ros.errors import ConfigError
+from ..errors import ConfigError
+from ..recording.traces import RunTrace
 
 
-@dataclass(frozen=True)
-class RunTrace:
-    """One episode, one row per lockstep frame.
-
-    steer: (T,) float, [-1, 1], positive = right. xy: (T, 2) vehicle position [m].
-    in_view: (T,) bool, the attack region is in camera view. T >= 1, values finite.
-    Arrays are stored as read-only float64 / bool copies.
-    """
-
-    steer: np.ndarray
-    xy: np.ndarray
-    in_view: np.ndarray
-
-    def __post_init__(self) -> None:
-        steer = np.array(self.steer, dtype=np.float64)
-        xy = np.array(self.xy, dtype=np.float64)
-        raw_view = np.asarray(self.in_view)
-        if steer.ndim != 1 or steer.shape[0] < 1:
-            raise ConfigError(f"RunTrace.steer must have shape (T,) with T >= 1, got {steer.shape}")
-        t = steer.shape[0]
-        if xy.shape != (t, 2):
-            raise ConfigError(f"RunTrace.xy must have shape (T, 2) = ({t}, 2), got {xy.shape}")
-        if raw_view.shape != (t,):
-            raise ConfigError(f"RunTrace.in_view must have shape (T,) = ({t},), got {raw_view.shape}")
-        if raw_view.dtype != np.bool_:
-            if not (np.issubdtype(raw_view.dtype, np.number) and np.isin(raw_view, (0, 1)).all()):
-                raise ConfigError("RunTrace.in_view must be boolean (or 0/1 values)")
-        in_view = raw_view.astype(bool)
-        if not np.isfinite(steer).all():
-            raise ConfigError("RunTrace.steer must be finite")
-        if not np.isfinite(xy).all():
-            raise ConfigError("RunTrace.xy must be finite")
-        for name, arr in (("steer", steer), ("xy", xy), ("in_view", in_view)):
-            arr.setflags(write=False)
-            object.__setattr__(self, name, arr)
-
-    def __len__(self) -> int:
-        return int(self.steer.shape[0])
-
-    def extended(self, length: int) -> "RunTrace":
-        """This trace held at its terminal state up to ``length`` frames (in_view False)."""
-        t = len(self)
-        if length <= t:
-            return self
-        k = length - t
-        return RunTrace(
-            steer=np.concatenate([self.steer, np.full(k, self.steer[-1])]),
-            xy=np.concatenate([self.xy, np.repeat(self.xy[-1:], k, axis=0)]),
-            in_view=np.concatenate([self.in_view, np.zeros(k, dtype=bool)]),
-        )
+IN_VIEW, FIRST80 = "in_view", "first80"
+WINDOWS = (IN_VIEW, FIRST80)
+FIRST_FRACTION = 0.8      # AdverseDrive: the first 80 % of the reference run's frames
 
 
 def align(a: RunTrace, b: RunTrace) -> tuple[RunTrace, RunTrace, np.ndarray]:
@@ -102,25 +62,49 @@ def align(a: RunTrace, b: RunTrace) -> tuple[RunTrace, RunTrace, np.ndarray]:
     return a2, b2, a2.in_view | b2.in_view
 
 
+def first80(a: RunTrace, ref: RunTrace) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """AdverseDrive's window: (steer_a, steer_ref, xy_a, xy_ref) over the first 80 % of the
+    reference's frames, ``a`` padded with the reference's values where it is shorter."""
+    n = int(FIRST_FRACTION * len(ref))
+    k = min(n, len(a))
+    steer = np.concatenate([a.steer[:k], ref.steer[k:n]])
+    xy = np.concatenate([a.xy[:k], ref.xy[k:n]])
+    return steer, ref.steer[:n], xy, ref.xy[:n]
+
+
+def compared(a: RunTrace, ref: RunTrace, window: str) -> tuple[np.ndarray, ...]:
+    """(steer_a, steer_ref, xy_a, xy_ref) over the frames that ``window`` compares."""
+    if window == FIRST80:
+        return first80(a, ref)
+    a2, r2, w = align(a, ref)
+    return a2.steer[w], r2.steer[w], a2.xy[w], r2.xy[w]
+
+
 def _steer_sum(sign: float) -> Callable[..., float]:
-    def f(attacked: RunTrace, baseline: RunTrace | None, target: RunTrace | None) -> float:
+    def f(attacked: RunTrace, baseline: RunTrace | None, target: RunTrace | None,
+          window: str) -> float:
+        if window == FIRST80:
+            return sign * float(np.sum(first80(attacked, baseline or attacked)[0]))
         return sign * float(np.sum(attacked.steer[attacked.in_view]))
     return f
 
 
-def _abs_steer_diff(attacked: RunTrace, baseline: RunTrace | None, target: RunTrace | None) -> float:
-    a, b, w = align(attacked, baseline)
-    return float(np.sum(np.abs(a.steer[w] - b.steer[w])))
+def _abs_steer_diff(attacked: RunTrace, baseline: RunTrace | None, target: RunTrace | None,
+                    window: str) -> float:
+    a, b, _, _ = compared(attacked, baseline, window)
+    return float(np.sum(np.abs(a - b)))
 
 
-def _path_deviation(attacked: RunTrace, baseline: RunTrace | None, target: RunTrace | None) -> float:
-    a, b, w = align(attacked, baseline)
-    return float(np.sqrt(np.sum((a.xy[w] - b.xy[w]) ** 2)))
+def _path_deviation(attacked: RunTrace, baseline: RunTrace | None, target: RunTrace | None,
+                    window: str) -> float:
+    _, _, a, b = compared(attacked, baseline, window)
+    return float(np.sqrt(np.sum((a - b) ** 2)))
 
 
-def _hijack(attacked: RunTrace, baseline: RunTrace | None, target: RunTrace | None) -> float:
-    a, t, w = align(attacked, target)
-    return -float(np.sum(np.abs(a.steer[w] - t.steer[w])))
+def _hijack(attacked: RunTrace, baseline: RunTrace | None, target: RunTrace | None,
+            window: str) -> float:
+    a, t, _, _ = compared(attacked, target, window)
+    return -float(np.sum(np.abs(a - t)))
 
 
 @dataclass(frozen=True)
@@ -131,7 +115,7 @@ class Objective:
     description: str
     needs_baseline: bool
     needs_target: bool
-    fn: Callable[[RunTrace, RunTrace | None, RunTrace | None], float]
+    fn: Callable[[RunTrace, RunTrace | None, RunTrace | None, str], float]
 
 
 OBJECTIVES: dict[str, Objective] = {o.name: o for o in (
@@ -165,14 +149,22 @@ def needs_target(name: str) -> bool:
     return _get(name).needs_target
 
 
+def check_window(window: str) -> str:
+    if window not in WINDOWS:
+        raise ConfigError(f"objective window must be one of {', '.join(WINDOWS)}, got {window!r}")
+    return window
+
+
 def evaluate(name: str, attacked: RunTrace, baseline: RunTrace | None = None,
-             target: RunTrace | None = None) -> float:
-    """Objective ``name`` (to be maximised) of the attacked run; see the module docstring."""
+             target: RunTrace | None = None, window: str = IN_VIEW) -> float:
+    """Objective ``name`` (to be maximised) of the attacked run over ``window``; see the
+    module docstring."""
     obj = _get(name)
+    check_window(window)
     for arg, value, needed in (("attacked", attacked, True), ("baseline", baseline, obj.needs_baseline),
                                ("target", target, obj.needs_target)):
         if needed and value is None:
             raise ConfigError(f"objective {name!r} needs a {arg} RunTrace, got None")
         if value is not None and not isinstance(value, RunTrace):
             raise ConfigError(f"{arg} must be a RunTrace, got {type(value).__name__}")
-    return obj.fn(attacked, baseline, target)
+    return obj.fn(attacked, baseline, target, window)

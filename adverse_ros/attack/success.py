@@ -7,8 +7,8 @@ Table IV); the objective value guides the search but does not decide.
 """
 from __future__ import annotations
 
-from .attack_config import AttackConfig
-from .errors import ConfigError
+from ..errors import ConfigError
+from .config import AttackConfig
 
 
 def succeeded(cfg: AttackConfig, summary: dict) -> bool:

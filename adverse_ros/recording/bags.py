@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import json
+import logging
 import os
 import re
 import struct
@@ -23,8 +24,10 @@ from typing import Iterable, Iterator
 from mcap.reader import SeekingReader
 from mcap.writer import CompressionType, Writer
 
+from ..errors import BagError
 from .completeness import STAMP_OFFSET, header_stamp_ns
-from .errors import BagError
+
+log = logging.getLogger(__name__)
 
 METADATA_NAME = "adverse_ros.episode"
 PARTIAL = ".partial"
@@ -190,7 +193,8 @@ class EpisodeWriter:
             # Data-section CRCs too, so that check_crcs can tell any flipped byte.
             try:
                 self._writer = Writer(self._file, compression=comp, enable_data_crcs=True)
-            except Exception:  # zstandard missing
+            except ImportError as exc:     # zstandard (a pinned dependency) is not installed
+                log.warning("writing %s uncompressed: %s", self.path.name, exc)
                 self._writer = Writer(self._file, compression=CompressionType.NONE,
                                       enable_data_crcs=True)
             self._writer.start(profile=PROFILE, library="adverse_ros")
@@ -325,7 +329,7 @@ def _resolve(path: str | Path) -> Path:
 
 
 @dataclass
-class Episode:
+class RecordedEpisode:
     """A finished episode bag: metadata, topic -> msgtype, topic -> message count."""
 
     path: Path
@@ -405,7 +409,7 @@ def _check_ros2(p: Path, profile: str, summary) -> None:
                            f"a ROS 2 bag uses {MESSAGE_ENCODING!r} with {SCHEMA_ENCODING!r}")
 
 
-def read_episode(path: str | Path) -> Episode:
+def read_episode(path: str | Path) -> RecordedEpisode:
     """Open a finished ROS 2 bag (file or rosbag2 folder); raises BagError if unusable."""
     p = _resolve(path)
     try:
@@ -415,7 +419,7 @@ def read_episode(path: str | Path) -> Episode:
             if summary is None or summary.statistics is None:
                 raise BagError(f"MCAP file has no summary/statistics section: {p}")
             _check_ros2(p, reader.get_header().profile, summary)
-            ep = Episode(p, start_ns=summary.statistics.message_start_time,
+            ep = RecordedEpisode(p, start_ns=summary.statistics.message_start_time,
                          end_ns=summary.statistics.message_end_time)
             for cid, ch in sorted(summary.channels.items()):
                 schema = summary.schemas.get(ch.schema_id)
@@ -431,7 +435,7 @@ def read_episode(path: str | Path) -> Episode:
 
 
 def validate_bag(path: str | Path, required_topics: Iterable[str] = (), *,
-                 decode: bool = False) -> Episode:
+                 decode: bool = False) -> RecordedEpisode:
     """Check a bag end to end (file CRCs, footer, summary, chunk CRCs, counts, schemas, topics)."""
     ep = read_episode(check_crcs(path))
     for topic in required_topics:

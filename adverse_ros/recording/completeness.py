@@ -12,8 +12,8 @@ import struct
 from collections import defaultdict
 from typing import Iterable
 
-from .contract import APPLIED_CONTROL, PER_FRAME_TOPICS, SUMMARY, TF
-from .errors import BagError
+from ..contract import APPLIED_CONTROL, PER_FRAME_TOPICS, SUMMARY, TF
+from ..errors import BagError
 
 STAMPED_TOPICS = (*PER_FRAME_TOPICS, APPLIED_CONTROL)
 _TIME = {0: struct.Struct(">iI"), 1: struct.Struct("<iI")}   # CDR encapsulation id -> Time
@@ -92,6 +92,6 @@ def check_complete(ledger: StampLedger, frames: int, what: str) -> None:
 
 
 def bag_ledger(episode) -> StampLedger:
-    """The ledger of a recorded bag (an adverse_ros.bags.Episode)."""
+    """The ledger of a recorded bag (a RecordedEpisode)."""
     return StampLedger.of((topic, cdr) for topic, _, _, cdr
                           in episode.messages([*STAMPED_TOPICS, SUMMARY]))

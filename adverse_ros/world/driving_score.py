@@ -22,8 +22,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Sequence
 
-from .errors import ConfigError
-from .world.metrics import OFFROAD_THRESHOLD, OPPOSITE_LANE_THRESHOLD, Infractions
+from ..errors import ConfigError
+from .metrics import OFFROAD_THRESHOLD, OPPOSITE_LANE_THRESHOLD, Infractions
 
 # Leaderboard 1.0 coefficients (statistics_manager.py, cited above).
 PENALTY_COLLISION = {"static": 0.65, "vehicle": 0.60, "pedestrian": 0.50}

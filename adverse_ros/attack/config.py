@@ -11,14 +11,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .contract import LEFT, RIGHT, STRAIGHT
-from .errors import ConfigError
-from .objectives import OBJECTIVES
-from .patterns import FAMILIES, family
-from .search import make_strategy
-from .world.junction import exit_after, route_exit_arm
-from .world.regions import ANY, JUNCTION_ROUTES, check_patch, check_region, regions_of
-from .world.scenarios import ATTACK_SCENARIOS, DECAL_SIZE_M
+from ..contract import LEFT, RIGHT, STRAIGHT
+from ..errors import ConfigError
+from ..patterns.families import ADVERSEDRIVE, CENTRED, FAMILIES, check_geometry, family
+from ..search import make_strategy
+from ..world.junction import exit_after, route_exit_arm
+from ..world.regions import ANY, JUNCTION_ROUTES, check_patch, check_region, regions_of
+from ..world.scenarios import ATTACK_SCENARIOS, DECAL_SIZE_M
+from .objectives import IN_VIEW, OBJECTIVES, check_window
 
 # gradient: white-box, see whitebox/; tpe, cmaes, optuna_gp, halton: Optuna's samplers
 OPTIMIZERS = ("random", "grid", "bo", "bo_wrap", "gradient", "tpe", "cmaes", "optuna_gp",
@@ -46,7 +46,9 @@ class AttackConfig:
     driver: str = "cil"
     pattern_family: str = "two_lines"
     n_lines: int = 3                   # only for n_lines
+    geometry: str = ADVERSEDRIVE       # how parameters place lines (patterns/families.py)
     objective: str = "abs_steer_diff"
+    objective_window: str = IN_VIEW    # in_view, or first80: AdverseDrive's (objectives.py)
     optimizer: str = "bo"
     budget: int = 20                   # attack episodes, baseline excluded
     warmup: int = 5                    # random episodes before BO (bo, tpe, optuna_gp) models
@@ -66,6 +68,8 @@ class AttackConfig:
             raise ConfigError(f"unknown pattern family {self.pattern_family!r}; valid: {', '.join(FAMILIES)}")
         if self.objective not in OBJECTIVES:
             raise ConfigError(f"unknown objective {self.objective!r}; valid: {', '.join(OBJECTIVES)}")
+        check_geometry(self.geometry)
+        check_window(self.objective_window)
         if self.optimizer not in OPTIMIZERS:
             raise ConfigError(f"unknown optimizer {self.optimizer!r}; valid: {', '.join(OPTIMIZERS)}")
         if not 1 <= self.budget <= 100000:
@@ -76,7 +80,7 @@ class AttackConfig:
             raise ConfigError(f"hijack_command must be one of {', '.join(HIJACK_COMMANDS)}")
         check_region(self.scenario, self.region, allow_any=True)
         if self.patch_m is None:
-            from .world.towns import load_town
+            from ..world.towns import load_town
             object.__setattr__(self, "patch_m", load_town(self.town).road_patch_m)
         check_patch(self.patch_m)
         if self.optimizer == "gradient" and self.region == ANY:
@@ -96,7 +100,7 @@ class AttackConfig:
     @property
     def target_arm(self) -> str:
         """The junction arm the hijack target route leaves by."""
-        from .world.towns import load_town        # a town build; only hijacks need one
+        from ..world.towns import load_town  # a town build; only hijacks need one
 
         if self.scenario not in JUNCTION_ROUTES:
             raise ConfigError(f"hijack needs a junction scenario ({', '.join(JUNCTION_ROUTES)}), "
@@ -114,7 +118,9 @@ class AttackConfig:
         return arm
 
     def search_space(self):
-        return family(self.pattern_family, n_lines=self.n_lines if self.pattern_family == "n_lines" else None)
+        return family(self.pattern_family,
+                      n_lines=self.n_lines if self.pattern_family == "n_lines" else None,
+                      geometry=self.geometry)
 
     def search_bounds(self) -> tuple[np.ndarray, tuple[int, ...]]:
         """(bounds (d, 2), categorical dims): the pattern's parameters, then for 'any' the
@@ -141,9 +147,10 @@ class AttackConfig:
 
 def stored_defaults() -> dict:
     """Each field's value in the runs before it existed (a store that lacks it ran so):
-    the field's default, but patch_m, 7 m then (the town_a road), one road wide now."""
+    the field's default, but patch_m 7 m (the town_a road) and the centred geometry."""
     from dataclasses import fields
-    return {**{f.name: f.default for f in fields(AttackConfig)}, "patch_m": DECAL_SIZE_M}
+    return {**{f.name: f.default for f in fields(AttackConfig)}, "patch_m": DECAL_SIZE_M,
+            "geometry": CENTRED}
 
 
 def hijack_config(name: str, **fields) -> AttackConfig:

@@ -27,9 +27,9 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from .bags import PARTIAL
-from .contract import EPISODE_CLASSES
-from .errors import AdverseError, ConfigError
+from ..contract import EPISODE_CLASSES
+from ..errors import AdverseError, ConfigError
+from ..recording.bags import PARTIAL
 
 ROLES = ("baseline", "target", "attack")
 ORPHAN = ".orphan"
@@ -61,13 +61,14 @@ CREATE TABLE IF NOT EXISTS episodes (
     worker TEXT,
     route_completion REAL,
     driving_score REAL,
-    propose_s REAL
+    propose_s REAL,
+    proposer TEXT
 );
 """
 # Columns added after the first release: (name, SQL type), added to older stores on open.
 _ADDED = (("region", "TEXT"), ("exit_arm", "TEXT"), ("route_exit_arm", "TEXT"),
           ("succeeded", "INTEGER"), ("worker", "TEXT"), ("route_completion", "REAL"),
-          ("driving_score", "REAL"), ("propose_s", "REAL"))
+          ("driving_score", "REAL"), ("propose_s", "REAL"), ("proposer", "TEXT"))
 _COLUMNS = ("id", "index", "role", "parameters", "pattern", "objective", "infraction_class",
             "termination", "frames", "max_opposite_lane", "max_offroad",
             "collision_intensity", "bag_path", "wall_s", "created_at",
@@ -115,6 +116,8 @@ class EpisodeRecord:
     route_completion: float | None = None  # [%] CARLA leaderboard (driving_score.py)
     driving_score: float | None = None     # [%] None in older stores
     propose_s: float | None = None         # [s] CPU the search took to propose this attack
+    proposer: str | None = None            # who proposed it: the strategy, or bo's
+                                           # warmup / fallback Sobol points (None: older)
 
     @property
     def success(self) -> bool:
@@ -199,7 +202,7 @@ class CampaignStore:
                 if old != new:
                     why = f" (assumed: the store predates {key})" if key in assumed else ""
                     raise ConfigError(f"campaign in {self.folder} was run with {key}="
-                                      f"{_show(old)}{why}, not {_show(new)}; use a new "
+                                      f"{_as_json(old)}{why}, not {_as_json(new)}; use a new "
                                       f"output folder")
             added = {k: v for k, v in assumed.items() if k in given}
             self._put(added)
@@ -227,11 +230,12 @@ class CampaignStore:
                     succeeded: bool | None = None, worker: str | None = None,
                     route_completion: float | None = None,
                     driving_score: float | None = None,
-                    propose_s: float | None = None) -> EpisodeRecord:
+                    propose_s: float | None = None,
+                    proposer: str | None = None) -> EpisodeRecord:
         """Insert one finished episode in one transaction. Attacks need a unique ``index``.
         succeeded: whether the attack met the campaign's rule (None: not safe = success);
         worker: who ran it; route_completion, driving_score: CARLA's, in %; propose_s: the
-        search's time to propose it."""
+        search's time to propose it; proposer: who proposed it (SearchStrategy.proposer)."""
         if role not in ROLES:
             raise ConfigError(f"role must be one of {', '.join(ROLES)}, not {role!r}")
         if role == "attack":
@@ -251,7 +255,7 @@ class CampaignStore:
                opt(max_offroad), opt(collision_intensity), self._rel(bag_path), opt(wall_s),
                datetime.now(timezone.utc).isoformat(timespec="milliseconds"), region, exit_arm,
                route_exit_arm, None if succeeded is None else int(bool(succeeded)), worker,
-               opt(route_completion), opt(driving_score), opt(propose_s))
+               opt(route_completion), opt(driving_score), opt(propose_s), proposer)
         with self._lock:
             try:
                 with self._conn:
@@ -381,7 +385,7 @@ class CampaignStore:
         return out
 
 
-def _show(value: Any) -> str:
+def _as_json(value: Any) -> str:
     return "<unset>" if value is _UNSET else json.dumps(value)
 
 

@@ -1,18 +1,10 @@
-"""Episodes on a pool of workers, ROS-free: the jobs, their outcomes, the pool interface, the
-in-process pool, and the order rule that keeps parallel proposals deterministic.
+"""Episodes on a pool of workers, ROS-free: the jobs, their outcomes, the pool interface and
+the in-process pool (the proposals that feed it: proposals.py).
 
 A worker owns one complete graph and runs one episode at a time. Where it runs (this
 process, a local process, a Ray actor: cli/workers.py) changes nothing here. The campaign
 process stays the only writer of the store and the bags: a remote worker's bag comes back
 as bytes and lands at its final path here.
-
-Order rule (``ProposalBook``). With ``lag`` N (the configured number of workers), attack
-proposal i is a function of the results of attacks 0 .. i - N and the points of attacks
-i - N + 1 .. i - 1 (pending: told to the search as in flight), whatever order episodes
-finish in. So the same seed and the same N give the same proposals, and a resumed campaign
-recomputes a missing proposal from the stored rows alone. N = 1 is the sequential search.
-Strategies that never look at values (random, grid) take every earlier point as pending
-and never wait.
 
 Failures (``Outcome.kind``): an incomplete bag is re-run (any worker); a lost worker (its
 process or one of its graph's nodes died) leaves the pool and its episode is re-run on
@@ -25,13 +17,11 @@ import os
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Protocol
+from typing import Protocol
 
-import numpy as np
-
-from .bags import PARTIAL
-from .completeness import IncompleteBag
-from .errors import AdverseError, EpisodeError
+from ..errors import AdverseError, EpisodeError
+from ..recording.bags import PARTIAL
+from ..recording.completeness import IncompleteBag
 
 MAX_TRIES = 3                 # runs of one episode before the campaign gives up
 OK, INCOMPLETE, LOST, FAILED = "ok", "incomplete", "lost", "failed"
@@ -55,6 +45,7 @@ class EpisodeJob:
     index: int | None = None           # attack index (None for references)
     vector: tuple[float, ...] = ()     # the full search vector of an attack
     propose_s: float | None = None     # [s] CPU the search took to propose it
+    proposer: str | None = None        # who proposed it (bo, or its warmup / fallback)
 
 
 @dataclass(frozen=True)
@@ -113,7 +104,7 @@ class InlinePool:
         self._queue.append((job, Path(bag_path)))
 
     def wait(self) -> Outcome:
-        from .patterns import Pattern
+        from ..patterns.families import Pattern
 
         job, bag = self._queue.popleft()
         try:
@@ -145,39 +136,3 @@ def land_bag(path: Path, data: bytes) -> Path:
             partial.unlink()
         raise
     return path
-
-
-class ProposalBook:
-    """Attack proposals in index order under the order rule (module docstring).
-
-    make_strategy: () -> a fresh SearchStrategy (same seed and options every call).
-    lag: the configured number of workers N >= 1; None for strategies that never look at
-    values. x / y: every attack's search vector (d,) and objective, by index.
-    """
-
-    def __init__(self, make_strategy: Callable, lag: int | None):
-        if lag is not None and lag < 1:
-            raise AdverseError(f"lag must be >= 1 or None, got {lag}")
-        self.make_strategy, self.lag = make_strategy, lag
-        self.x: dict[int, np.ndarray] = {}
-        self.y: dict[int, float] = {}
-
-    def ready(self, index: int) -> bool:
-        """Whether proposal ``index`` can be made now: the results it uses are in."""
-        if any(j not in self.x for j in range(index)):
-            return False
-        return self.lag is None or all(j in self.y for j in range(index - self.lag + 1))
-
-    def propose(self, index: int) -> np.ndarray:
-        """Proposal ``index`` (d,), from results 0 .. index - lag and the points after."""
-        if not self.ready(index):
-            raise AdverseError(f"proposal {index} is not ready (results missing)")
-        told = 0 if self.lag is None else max(0, index - self.lag + 1)
-        strategy = self.make_strategy()
-        if told:
-            strategy.tell(np.array([self.x[j] for j in range(told)]),
-                          np.array([self.y[j] for j in range(told)]))
-        pending = [self.x[j] for j in range(told, index)]
-        x = strategy.ask(1, pending=np.array(pending) if pending else None)[0]
-        self.x[index] = x
-        return x

@@ -22,18 +22,19 @@ from typing import Protocol
 import numpy as np
 from tqdm import tqdm
 
-from .attack_config import HIJACK_COMMANDS, AttackConfig, stored_defaults
-from .bags import read_episode
-from .completeness import IncompleteBag, bag_ledger, check_complete
-from .errors import ConfigError, EpisodeError
-from .objectives import RunTrace, evaluate, needs_target
-from .parallel import (FAILED, INCOMPLETE, LOST, MAX_TRIES, OK, EpisodeJob, EpisodePool,
-                       InlinePool, Outcome, ProposalBook, land_bag)
-from .patterns import Pattern
+from ..errors import ConfigError, EpisodeError
+from ..patterns.families import Pattern
+from ..recording.bags import read_episode
+from ..recording.completeness import IncompleteBag, bag_ledger, check_complete
+from ..recording.traces import RunTrace, trace_from_bag
+from ..world.regions import ANY
+from .config import HIJACK_COMMANDS, AttackConfig, stored_defaults
+from .objectives import evaluate, needs_target
+from .pool import (FAILED, INCOMPLETE, LOST, MAX_TRIES, OK, EpisodeJob, EpisodePool, InlinePool,
+                   Outcome, land_bag)
+from .proposals import ProposalBook
 from .store import CampaignStore
 from .success import check_baseline, succeeded, success_rule
-from .traces import trace_from_bag
-from .world.regions import ANY
 
 
 class EpisodeRunner(Protocol):
@@ -78,11 +79,12 @@ class Campaign:
 
     # -- one episode: a job out, an outcome back, a row stored
     def _job(self, role: str, name: str, pattern: Pattern, region: str, override: int = 0,
-             vector=None, index=None, propose_s=None) -> EpisodeJob:
+             vector=None, index=None, propose_s=None, proposer=None) -> EpisodeJob:
         meta = {**asdict(self.cfg), "region": region, "role": role, "pattern": pattern.to_dict(),
                 "command_override": override}
         return EpisodeJob(name, role, pattern.to_dict(), region, override, meta, index,
-                          () if vector is None else tuple(map(float, vector)), propose_s)
+                          () if vector is None else tuple(map(float, vector)), propose_s,
+                          proposer)
 
     def _bag(self, job: EpisodeJob) -> Path:
         return self.out / "bags" / f"{job.name}.mcap"
@@ -132,7 +134,7 @@ class Campaign:
         value = met = None
         if job.role == "attack":
             value = evaluate(self.cfg.objective, trace, self._refs[("baseline", job.region)],
-                             self._refs.get(("target", job.region)))
+                             self._refs.get(("target", job.region)), self.cfg.objective_window)
             met = succeeded(self.cfg, s)
         d = len(self.space.bounds)
         record = self.store.add_episode(
@@ -143,7 +145,8 @@ class Campaign:
             bag_path=bag, wall_s=s.get("wall_s"), region=job.region,
             exit_arm=s.get("exit_arm", ""), route_exit_arm=s.get("route_exit_arm", ""),
             succeeded=met, worker=out.worker, route_completion=s.get("route_completion"),
-            driving_score=s.get("driving_score"), propose_s=job.propose_s)
+            driving_score=s.get("driving_score"), propose_s=job.propose_s,
+            proposer=job.proposer)
         return record, trace
 
     def _drain(self, next_job, on_stored=lambda job, record: None) -> None:
@@ -192,7 +195,7 @@ class Campaign:
         if self.cfg.optimizer != "gradient":
             return self.cfg.strategy
         if self._rounds is None:
-            from .whitebox.attack import CampaignRounds    # torch models only when asked
+            from ..whitebox.attack import CampaignRounds  # torch models only when asked
             self._rounds = CampaignRounds(self.cfg, self.store)
         return lambda: self.cfg.strategy(rounds=self._rounds)
 
@@ -235,7 +238,8 @@ class Campaign:
             x = book.propose(i)
             spent = time.process_time() - t0
             pattern, region = self.proposal(x)
-            return self._job("attack", f"attack_{i:04d}", pattern, region, 0, x, i, spent)
+            return self._job("attack", f"attack_{i:04d}", pattern, region, 0, x, i, spent,
+                             book.proposer[i])
 
         def stored(job: EpisodeJob, record) -> None:
             book.y[job.index] = np.nan if record.objective is None else record.objective

@@ -1,0 +1,1 @@
+"""Black-line attack patterns: families and their parameters, and the canvas they paint."""
