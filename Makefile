@@ -32,7 +32,9 @@ PY          := $(VENV)/bin/python
 PIP         := $(PY) -m pip --no-input --disable-pip-version-check
 export PIP_NO_INPUT := 1
 
-PYTEST    ?= $(PY) -m pytest -q tests
+# Both cores: one pytest worker each (every graph claims its own ROS domain), a test file to
+# a worker so module fixtures (a world, a trained network) are built once.
+PYTEST    ?= $(PY) -m pytest -q -n 2 --dist loadfile tests
 RUN_ARGS  ?= attack --scenario intersection_right --region junction_turn --town town_a --driver cil --pattern-family two_lines --objective abs_steer_diff --optimizer bo --budget 30 --warmup 8 --out runs/default-campaign
 TRAIN     ?= $(PY) -m adverse_ros.learning.train_all
 RL_ARGS   ?= --minutes 60

@@ -174,3 +174,44 @@ def test_episodes_name_the_runner_that_ran_them_else_local_0(tmp_path):
     Campaign(cfg, tmp_path / "plain", FakeRunner()).run(progress=False)
     assert Campaign(cfg, tmp_path / "named", FakeRunner()).store.workers() == {"ray:abcd1234/2": 3}
     assert Campaign(cfg, tmp_path / "plain", FakeRunner()).store.workers() == {"local:0": 3}
+
+
+@pytest.mark.parametrize("optimizer", ["random", "halton", "bo", "tpe"])
+def test_a_larger_budget_continues_a_finished_campaign_as_if_started_with_it(
+        tmp_path, monkeypatch, optimizer):
+    """Run 3, then the same config with budget 5 on the same folder: the 5 rows equal those
+    of a campaign started with budget 5."""
+    import adverse_ros.attack.config as config_mod
+    import botorch.fit
+    if optimizer == "bo":
+        fast, fit = config_mod.make_strategy, botorch.fit.fit_gpytorch_mll
+        monkeypatch.setattr(config_mod, "make_strategy", lambda *a, **k: fast(
+            *a, **k, num_restarts=2, raw_samples=16, mc_samples=16))
+        monkeypatch.setattr(botorch.fit, "fit_gpytorch_mll",
+                            lambda mll: fit(mll, optimizer_kwargs={"options": {"maxiter": 15}}))
+    cfg = AttackConfig(optimizer=optimizer, budget=3, warmup=2, seed=5)
+
+    def rows(c):
+        return [(r.index, r.parameters, r.objective) for r in c.store.attacks()]
+
+    Campaign(cfg, tmp_path / "grown", FakeRunner()).run(progress=False)
+    lines = []
+    grown = Campaign(replace(cfg, budget=5), tmp_path / "grown", FakeRunner(), log=lines.append)
+    grown.run(progress=False)
+    whole = Campaign(replace(cfg, budget=5), tmp_path / "whole", FakeRunner())
+    whole.run(progress=False)
+    assert len(rows(grown)) == 5 and rows(grown) == rows(whole)
+    assert grown.store.config()["budget"] == 5
+    assert any("budget 3 -> 5, continuing" in line for line in lines)
+    with pytest.raises(ConfigError, match="budget 4 is below the 5 it was run with"):
+        Campaign(replace(cfg, budget=4), tmp_path / "grown", FakeRunner())
+
+
+def test_a_grid_that_would_walk_otherwise_is_not_grown(tmp_path):
+    """Below its size a grid walks a seeded shuffle, at its size in order: no growth across."""
+    cfg = AttackConfig(optimizer="grid", pattern_family="single_line", grid_resolution=2,
+                       budget=3)
+    Campaign(cfg, tmp_path, FakeRunner()).run(progress=False)
+    with pytest.raises(ConfigError, match=r"can't continue to budget 4: its grid of 4 points "
+                                          r"was walked in a seeded shuffle"):
+        Campaign(replace(cfg, budget=4), tmp_path, FakeRunner())

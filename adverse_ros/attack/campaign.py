@@ -65,6 +65,7 @@ class Campaign:
         self.log = log or (lambda line: tqdm.write(line, file=sys.stderr))
         self.out = Path(out_dir)
         self.store = CampaignStore(self.out / "campaign.sqlite")
+        self._grow(cfg)
         # A field an older store lacks ran with its default: so a new field's default must
         # be the behaviour from before it existed, and a default never changes.
         self.store.ensure_config(asdict(cfg), defaults=stored_defaults())
@@ -76,6 +77,19 @@ class Campaign:
         self._retry: deque[EpisodeJob] = deque()
         self._rounds = None                       # the gradient optimizer's white-box rounds
         self._make_strategy()                     # a driver it cannot attack fails here
+
+    def _grow(self, cfg: AttackConfig) -> None:
+        """A larger budget continues a stored campaign (its proposals are the larger
+        budget's from the start), unless the strategy would have proposed otherwise."""
+        stored = self.store.config().get("budget")
+        if stored is None or stored == cfg.budget:
+            return
+        why = cfg.growth_refused(stored)
+        if why:
+            raise ConfigError(f"campaign in {self.out} can't continue to budget {cfg.budget}: "
+                              f"{why}; use a new output folder")
+        self.store.grow_budget(cfg.budget)
+        self.log(f"{self.out}: budget {stored} -> {cfg.budget}, continuing")
 
     # -- one episode: a job out, an outcome back, a row stored
     def _job(self, role: str, name: str, pattern: Pattern, region: str, override: int = 0,

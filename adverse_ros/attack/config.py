@@ -131,6 +131,20 @@ class AttackConfig:
         k = len(self.regions)
         return np.vstack([bounds, [[0.0, k - 1.0]]]), (len(bounds),)
 
+    def growth_refused(self, stored: int) -> str | None:
+        """Why a campaign run with budget ``stored`` cannot continue to this budget (its
+        first ``stored`` proposals would not be this budget's), None when it can: every
+        strategy proposes from its seed and the told data alone, but a grid walks a seeded
+        shuffle below its size and in order at it."""
+        if self.budget < stored:
+            return f"budget {self.budget} is below the {stored} it was run with"
+        if self.optimizer == "grid":
+            size = self.strategy().size
+            if (stored < size) != (self.budget < size):
+                return (f"its grid of {size} points was walked in a seeded shuffle (budget "
+                        f"{stored} < {size}); budget {self.budget} walks it in order")
+        return None
+
     def strategy(self, rounds=None):
         """A fresh search strategy; rounds: the gradient strategy's round optimiser
         (Campaign builds it, search/gradient.py)."""

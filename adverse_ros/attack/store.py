@@ -208,6 +208,12 @@ class CampaignStore:
             self._put(added)
         return {**stored, **added}
 
+    def grow_budget(self, budget: int) -> None:
+        """Raise the stored budget (a campaign that continues; Campaign checks it may)."""
+        with self._lock, self._conn:
+            self._conn.execute("UPDATE campaign SET value = ? WHERE key = 'budget'",
+                               (_dumps(int(budget)),))
+
     def keep(self, key: str, value: Any) -> Any:
         """The value kept under ``key``, storing ``value`` first when there is none: a fact of
         the campaign's first run that later runs follow rather than match (not config)."""
