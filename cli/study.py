@@ -32,8 +32,8 @@ from adverse_ros.drivers.registry import EXTERNAL, check_spec
 from adverse_ros.errors import AdverseError, ConfigError
 from adverse_ros.attack.objectives import WINDOWS
 from adverse_ros.patterns.families import GEOMETRIES
-from adverse_ros.study.plan import (DEFAULT_SECTIONS, PAPER_SETTING, SAMPLER_CELLS, SECTIONS, TOWNS,
-                                   Setting, paper_plan, samplers_plan)
+from adverse_ros.study.plan import (DEFAULT_SECTIONS, NAMED_ONLY, PAPER_SETTING, SAMPLER_CELLS,
+                                   SECTIONS, TOWNS, Setting, paper_plan, samplers_plan)
 from cli.common import UsageError, choice, number, positive_int
 from cli.launcher import REPO, Graph
 
@@ -100,8 +100,8 @@ def add_arguments(p) -> None:
                         "samplers cil)")
     p.add_argument("--sections", type=_list_of("sections", lambda _: None), default=None,
                    help=f"comma-separated: paper's of {','.join(SECTIONS)}, samplers' "
-                        f"cells of {','.join(SAMPLER_CELLS)} (default all; paper's fig6_lane only "
-                        f"when named)")
+                        f"cells of {','.join(SAMPLER_CELLS)} (default all; paper's "
+                        f"{', '.join(NAMED_ONLY)} only when named)")
     p.add_argument("--towns", type=_list_of("towns", _town), default=TOWNS,
                    help=f"training town,test town (default {','.join(TOWNS)}; CARLA's corners: "
                         f"town01,town02): fig4 runs in both, every other campaign in the first")

@@ -20,6 +20,12 @@ fig6       grid vs random vs BO at the default campaign's placement (intersectio
 fig6_lane  the same on the paper's own Fig. 6 cells, the three lane-follow scenarios (their
            default regions, two_lines, abs_steer_diff): seeds 1-3, 100 episodes each at
            scale 1 (run only when named: about 2,700 episodes)
+table3_lane  Table III's lane-follow rows at a budget where BO works: the three lane-follow
+           scenarios x the three objectives, clear noon, 100 BO attacks (40 random first)
+           at scale 1 (named only: 900 episodes)
+placement  where along a corner the patch lies: right and left turn x the eight turn regions
+           (approach, entry, apex, exit; road centre and ego lane), BO abs_steer_diff, 100
+           attacks each (40 random first) at scale 1 (named only: 1,600 episodes)
 table4     the six hijack configurations (attack_config.HIJACKS), BO two_lines
 fig9       random double_line at the default placement (rotations of the successful ones)
 transfer   per problem (town, scenario, region), the top attacks of each campaign of one
@@ -40,8 +46,10 @@ from ..patterns.families import ADVERSEDRIVE
 from ..errors import ConfigError
 from ..world.weather import WEATHERS
 
-SECTIONS = ("fig4", "table3", "fig6", "fig6_lane", "table4", "fig9", "transfer")
-DEFAULT_SECTIONS = tuple(s for s in SECTIONS if s != "fig6_lane")
+SECTIONS = ("fig4", "table3", "table3_lane", "fig6", "fig6_lane", "placement", "table4", "fig9",
+            "transfer")
+NAMED_ONLY = ("table3_lane", "fig6_lane", "placement")     # long; run when named
+DEFAULT_SECTIONS = tuple(s for s in SECTIONS if s not in NAMED_ONLY)
 FIG4_SCENARIOS = ("straight", "right_turn", "left_turn")
 TOWNS = ("town_a", "town_b")      # (training town, test town) unless a study names others
 TABLE3_SCENARIOS = ("left_turn", "straight", "right_turn",
@@ -132,6 +140,14 @@ class Budgets:
         return max(1, round(0.4 * self.fig6_lane))
 
     @property
+    def paper_bo(self) -> int:            # table3_lane and placement: BO where it gets going
+        return self._n(100)
+
+    @property
+    def paper_bo_warmup(self) -> int:     # the paper's ratio: 400 random of 1000
+        return max(1, round(0.4 * self.paper_bo))
+
+    @property
     def samplers(self) -> int:            # attack episodes per samplers-study campaign
         return self._n(30)
 
@@ -166,6 +182,11 @@ class Budgets:
              f"warm-up {self.fig6_lane_warmup}; grid {two_lines_grid(self.fig6_lane)}^4 points "
              f"in a seeded random order; {len(FIG6_LANE_SEEDS)} seeds a cell)",
              "paper": "1,000 (BO warm-up 400) per scenario"},
+            {"item": "Table III lane-follow cell (table3_lane)", "ours": f"{self.paper_bo} BO, "
+             f"clear noon (warm-up {self.paper_bo_warmup})",
+             "paper": "600 BO runs per scenario and objective"},
+            {"item": "Placement run (placement)", "ours": f"{self.paper_bo} BO per region "
+             f"(warm-up {self.paper_bo_warmup})", "paper": "not studied (painted at the turns)"},
             {"item": "Table IV hijack campaign", "ours": f"{self.table4} (warm-up {self.warmup})",
              "paper": "not stated"},
             {"item": "Fig. 9 double_line", "ours": f"{self.fig9} random", "paper": "375 (grid)"},
@@ -279,6 +300,27 @@ def _fig6_lane(b: Budgets, driver: str, town: str, setting: Setting) -> list[Spe
             for seed in FIG6_LANE_SEEDS]
 
 
+def _table3_lane(b: Budgets, driver: str, town: str, setting: Setting) -> list[Spec]:
+    out = []
+    for scenario in FIG6_LANE_SCENARIOS:
+        for obj in TABLE3_OBJECTIVES:
+            name = STEER_SUM[scenario] if obj == "steer_sum" else obj
+            cfg = AttackConfig(scenario=scenario, **setting.at(town), driver=driver,
+                               objective=name, budget=b.paper_bo, warmup=b.paper_bo_warmup)
+            out.append(Spec(f"table3_lane-{driver}-{scenario}-{obj}", "table3_lane", cfg,
+                            tag=obj))
+    return out
+
+
+def _placement(b: Budgets, driver: str, town: str, setting: Setting) -> list[Spec]:
+    from ..world.regions import REGIONS_BY_KIND
+    return [Spec(f"placement-{driver}-{scenario}-{region}", "placement",
+                 AttackConfig(scenario=scenario, region=region, **setting.at(town),
+                              driver=driver, budget=b.paper_bo, warmup=b.paper_bo_warmup),
+                 tag=region)
+            for scenario in ("right_turn", "left_turn") for region in REGIONS_BY_KIND["turn"]]
+
+
 def _table4(b: Budgets, driver: str, town: str, setting: Setting) -> list[Spec]:
     return [Spec(f"table4-{driver}-{name}", "table4",
                  hijack_config(name, **setting.at(town), driver=driver, budget=b.table4,
@@ -362,6 +404,8 @@ def paper_plan(scale: float = 1.0, drivers=("cil", "rl"), sections=DEFAULT_SECTI
             "table3": lambda: _table3(b, drivers, train, st),
             "fig6": lambda: _fig6(b, first, train, st),
             "fig6_lane": lambda: _fig6_lane(b, first, train, st),
+            "table3_lane": lambda: _table3_lane(b, first, train, st),
+            "placement": lambda: _placement(b, first, train, st),
             "table4": lambda: _table4(b, first, train, st),
             "fig9": lambda: _fig9(b, first, train, st)}
     specs = [s for name in SECTIONS if name in sections and name in make for s in make[name]()]

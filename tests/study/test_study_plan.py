@@ -73,3 +73,42 @@ def test_every_campaign_of_every_section_has_a_folder_of_its_own(drivers):
     transfers = [s for s in specs if s.is_transfer]
     # Table III's cells run once per weather: one transfer per (cell, weather) and direction
     assert len(drivers) == 1 or len({s.config.weather for s in transfers}) == len(WEATHERS)
+
+
+def test_the_paper_study_runs_in_the_papers_setting_and_samplers_in_its_own():
+    from adverse_ros.study.plan import Setting, samplers_plan
+    paper = paper_plan(0.2, ("cil",), ("table3", "fig6"))
+    assert {(s.config.geometry, s.config.objective_window) for s in paper} == \
+        {("adversedrive", "first80")}
+    samplers = samplers_plan(0.2, ("cil",), ("right_turn",))
+    assert {(s.config.geometry, s.config.objective_window) for s in samplers} == \
+        {("adversedrive", "in_view")}
+    centred = paper_plan(0.2, ("cil",), ("table3",), setting=Setting("centred", "in_view"))
+    assert {s.config.geometry for s in centred} == {"centred"}
+
+
+def test_table3_lane_is_the_three_lane_follow_rows_at_100_bo_attacks_in_clear_noon():
+    specs = paper_plan(1.0, ("cil",), ("table3_lane",), ("town02", "town01"))
+    cells = {(s.config.scenario, s.tag) for s in specs}
+    assert cells == {(sc, o) for sc in ("left_turn", "straight", "right_turn")
+                     for o in TABLE3_OBJECTIVES}
+    assert len(specs) == 9
+    assert {(s.config.budget, s.config.warmup, s.config.weather, s.config.optimizer,
+             s.config.town) for s in specs} == {(100, 40, "clear_noon", "bo", "town02")}
+
+
+def test_placement_sweeps_the_eight_turn_regions_on_both_turns():
+    from adverse_ros.world.regions import REGIONS_BY_KIND
+    specs = paper_plan(1.0, ("cil",), ("placement",))
+    assert {(s.config.scenario, s.config.region) for s in specs} == \
+        {(sc, r) for sc in ("right_turn", "left_turn") for r in REGIONS_BY_KIND["turn"]}
+    assert len(REGIONS_BY_KIND["turn"]) == 8 and len(specs) == 16
+    assert {(s.config.budget, s.config.warmup, s.config.objective) for s in specs} == \
+        {(100, 40, "abs_steer_diff")}
+
+
+def test_named_only_sections_are_not_in_the_default_plan():
+    from adverse_ros.study.plan import DEFAULT_SECTIONS, NAMED_ONLY
+    assert not set(NAMED_ONLY) & set(DEFAULT_SECTIONS)
+    # one driver: no transfer (it re-runs one driver's attacks against the other)
+    assert {s.section for s in paper_plan(0.2, ("cil",))} == set(DEFAULT_SECTIONS) - {"transfer"}
