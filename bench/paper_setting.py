@@ -1,0 +1,147 @@
+"""The paper's setting against ours on the same cells: BO on town02's three lane-follow
+scenarios (cil_corners, two_lines, abs_steer_diff, 100 attacks, 40 random first), per seed.
+
+ours:  centred lines, the in-view window (the Fig. 6 lane study, docs/study/fig6_lane/)
+paper: AdverseDrive's geometry and its first-80 % window (campaigns in --runs, made by
+       runs/paper_setting/run.sh or `run_graph.py attack ... --geometry adversedrive
+       --objective-window first80`)
+
+Prints, per scenario and setting, each seed's successes (attacks not safe), distinct
+successful canvases and first success, the pooled % not safe with its Wilson interval, and
+the paper's Table III number; draws the same as a figure (--figure).
+
+    .venv/bin/python bench/paper_setting.py --runs runs/paper_setting --figure docs/paper_setting.png
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from adverse_ros.attack.store import CampaignStore  # noqa: E402
+from adverse_ros.reports.stats import unique_successes, wilson_interval  # noqa: E402
+from adverse_ros.study.findings import PAPER_TABLE3_SAFE  # noqa: E402
+
+SCENARIOS = ("right_turn", "left_turn", "straight")
+FIG6_LANE = REPO / "docs" / "study" / "fig6_lane" / "fig6_lane.csv"
+
+
+def ours() -> dict[str, dict[int, dict]]:
+    """scenario -> seed -> counts, from the Fig. 6 lane study's BO runs."""
+    out: dict[str, dict[int, dict]] = {}
+    with open(FIG6_LANE) as f:
+        for row in csv.DictReader(f):
+            if row["optimizer"] != "bo":
+                continue
+            run = out.setdefault(row["scenario"], {}).setdefault(
+                int(row["seed"]), {"n": 0, "k": 0, "distinct": 0, "first": None})
+            run["n"] += 1
+            run["k"] += int(row["success"])
+            run["distinct"] = int(row["unique_successes"])
+            if int(row["success"]) and run["first"] is None:
+                run["first"] = int(row["iteration"])
+    return out
+
+
+def paper_setting(runs: Path) -> dict[str, dict[int, dict]]:
+    out: dict[str, dict[int, dict]] = {}
+    for db in sorted(runs.glob("*/campaign.sqlite")):
+        with CampaignStore(db) as store:
+            cfg, attacks = store.config(), store.attacks()
+        if (cfg.get("geometry"), cfg.get("objective_window")) != ("adversedrive", "first80") \
+                or len(attacks) < cfg["budget"]:          # another setting, or still running
+            continue
+        first = next((i + 1 for i, r in enumerate(attacks) if r.success), None)
+        out.setdefault(cfg["scenario"], {})[int(cfg["seed"])] = {
+            "n": len(attacks), "k": sum(r.success for r in attacks),
+            "distinct": int(unique_successes(attacks)[-1]) if attacks else 0, "first": first}
+    return out
+
+
+def pooled(runs: dict[int, dict]) -> tuple[int, int]:
+    return sum(r["k"] for r in runs.values()), sum(r["n"] for r in runs.values())
+
+
+def report(data: dict[str, dict[str, dict[int, dict]]]) -> list[str]:
+    lines = [f"{'scenario':<12} {'setting':<31} {'seeds':<6} {'successes per seed':<21} "
+             f"{'distinct per seed':<19} {'first success':<15} pooled % not safe [95 %]"
+             f"   paper % not safe"]
+    for sc in SCENARIOS:
+        paper = 100.0 - PAPER_TABLE3_SAFE["abs_steer_diff"][sc]
+        for name, runs in data.items():
+            r = runs.get(sc, {})
+            if not r:
+                continue
+            seeds = sorted(r)
+            k, n = pooled(r)
+            lo, hi = wilson_interval(k, n)
+            per = " ".join(f"{r[s]['k']}/{r[s]['n']}" for s in seeds)
+            distinct = " ".join(str(r[s]["distinct"]) for s in seeds)
+            first = " ".join("-" if r[s]["first"] is None else str(r[s]["first"]) for s in seeds)
+            lines.append(
+                f"{sc:<12} {name:<31} {' '.join(map(str, seeds)):<6} {per:<21} {distinct:<19} "
+                f"{first:<15} {100 * k / n:5.1f} [{100 * lo:4.1f}, {100 * hi:5.1f}] ({k}/{n})"
+                f"   {paper:5.1f}")
+    return lines
+
+
+def figure(data, out: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 3.6))
+    width = 0.26
+    names = list(data)
+    for j, name in enumerate(names):
+        for i, sc in enumerate(SCENARIOS):
+            r = data[name].get(sc, {})
+            if not r:
+                continue
+            k, n = pooled(r)
+            lo, hi = wilson_interval(k, n)
+            p = 100 * k / n
+            ax.bar(i + (j - 1) * width, p, width, color=f"C{j}",
+                   label=name if i == 0 else None)
+            ax.errorbar(i + (j - 1) * width, p, [[max(0.0, p - 100 * lo)], [max(0.0, 100 * hi - p)]], color="k",
+                        capsize=3, lw=1)
+            for s, run in sorted(r.items()):         # each seed's own rate
+                ax.plot(i + (j - 1) * width, 100 * run["k"] / run["n"], "o", ms=3,
+                        color="k", alpha=0.6)
+    for i, sc in enumerate(SCENARIOS):
+        paper = 100.0 - PAPER_TABLE3_SAFE["abs_steer_diff"][sc]
+        ax.bar(i + width, paper, width, color="0.75", label="paper (Table III, 600 BO runs)"
+               if i == 0 else None)
+    ax.set_xticks(range(len(SCENARIOS)), [s.replace("_", " ") for s in SCENARIOS])
+    ax.set_ylabel("% of BO attacks not safe")
+    ax.set_ylim(0, 105)
+    ax.set_title("town02, cil_corners, two_lines, abs_steer_diff, BO 100 (40 random first);\n"
+                 "bars: pooled with 95 % Wilson interval, dots: one seed each", fontsize=9)
+    ax.legend(fontsize=8, loc="upper right")
+    ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=Path, default=REPO / "runs" / "paper_setting")
+    ap.add_argument("--figure", type=Path, default=None)
+    a = ap.parse_args(argv)
+    data = {"ours (centred, in_view)": ours(),
+            "paper's (adversedrive, first80)": paper_setting(a.runs)}
+    print("\n".join(report(data)))
+    if a.figure:
+        figure(data, a.figure)
+        print(f"wrote {a.figure}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
