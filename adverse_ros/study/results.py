@@ -24,7 +24,8 @@ import matplotlib.pyplot as plt
 
 from ..reports import build_report
 from . import figures, tables
-from .findings import MIN_SUCCESSES, PAPER_TABLE4, findings
+from .findings import PAPER_TABLE4, findings
+from .verdicts import MIN_RUNS, MIN_SUCCESSES
 from .manifest import Study
 from .plan import TOWNS, Budgets
 
@@ -255,11 +256,14 @@ def render(study: Study, t: dict, figs: dict[str, str], links: dict[str, str]) -
         + f". {done} of {planned} attack episodes done"
         + (f"; {len(t['left_out'])} campaigns left out, their clean run not goal + safe "
            "(below, and in each table)" if t["left_out"] else "")
-        + ". Intervals: 95 % Wilson; classes "
+        + ". Rates: 95 % Wilson intervals, with each run's (campaign's) successes beside "
+        "them; a comparison's interval resamples runs (a run-level bootstrap), its p-value is "
+        "Holm-adjusted over every comparison of the study; classes "
         "exclusive (collision > offroad > opposite lane > route error > safe); the paper's "
         "Table III columns overlap, so compare its % not safe with our % infractions "
         "(collision + offroad + opposite lane, its classes), route errors beside it. A "
-        f"verdict needs at least {MIN_SUCCESSES} successes, else it is inconclusive.", "",
+        f"verdict needs at least {MIN_SUCCESSES} successes in at least {MIN_RUNS} runs, else "
+        "it is inconclusive.", "",
         "## Budgets", "", md_table(t["budgets"], [("item", "item"), ("ours", "ours"),
                                                     ("paper", "paper")]), "",
         "## Findings", "", md_table(t["findings"], [("finding", "finding"), ("paper", "paper"),

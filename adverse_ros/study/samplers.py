@@ -8,11 +8,13 @@ physical attacks first, on the same cells, budget and seeds (plan.samplers_plan)
                                     95 % interval, best objective, CPU per proposal
     <out>/results/curves.csv        per run and episode: distinct successes, best objective
     <out>/results/comparisons.csv   each strategy against random and against bo
-                                    (findings.verdict's rules, MIN_SUCCESSES), and the
-                                    default campaign's strategy by the rule of DEFAULT
+                                    (verdicts.py's rules: the seed the unit, Holm over the
+                                    pairs compared), and the default campaign's strategy
+                                    by the rule of DEFAULT
     <out>/results/figures/samplers.png
 
-Each cell is kept apart in the table; the comparisons pool the cells both strategies ran.
+Each cell is kept apart in the table; the comparisons pool the cells both strategies ran,
+each run (cell and seed) one unit.
 Written from whatever the stores hold, so it also reports a study that is not finished.
 """
 from __future__ import annotations
@@ -24,8 +26,10 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from . import tables
-from .findings import covers, show, show_diff, verdict
+from . import tables, verdicts
+from .findings import covers, settle, show_diff, show_runs
+from .findings import runs as runs_of
+from .verdicts import MIN_RUNS, MIN_SUCCESSES, compare
 from .manifest import Study
 from .plan import SAMPLERS, TOWNS
 from .results import md_table, write_csv
@@ -38,8 +42,8 @@ PAIRS = ([(s, "random") for s in SAMPLERS if s != "random"]
 DEFAULT = "bo"
 # The default campaign's strategy changes only to a black-box strategy (the default attack
 # must work against any driver, external nodes included: not gradient) whose "beats bo" is
-# confirmed, pooled over the cells run; of several, the one with the highest rate. Fixed
-# before the run.
+# confirmed, pooled over the cells run (each run a unit, Holm over the pairs compared); of
+# several, the one with the highest rate. Fixed before the run.
 
 
 def _loaded(study: Study) -> list[tables.Loaded]:
@@ -60,7 +64,9 @@ def curves(runs: list[tables.Loaded]) -> list[dict]:
 
 def comparisons(rows: list[dict]) -> list[dict]:
     """"A finds distinct successful canvases faster than B", pooled over the cells both ran
-    (with episodes), per PAIRS; verdicts by findings.verdict."""
+    (with episodes), per PAIRS. The seed (run) is the unit: each side is its runs' distinct
+    successes of their episodes, with a cluster-bootstrap interval, and the pairs compared
+    are one family (Holm's adjustment over them; findings.settle, verdicts.py)."""
     out = []
     for a, b in PAIRS:
         ra = {r["cell"]: r for r in rows if r["optimizer"] == a and r["unique_n"]}
@@ -68,16 +74,18 @@ def comparisons(rows: list[dict]) -> list[dict]:
         both = [c for c in ra if c in rb]
         if not both:
             continue
-        ka, na = (sum(ra[c][f"unique_{x}"] for c in both) for x in ("k", "n"))
-        kb, nb = (sum(rb[c][f"unique_{x}"] for c in both) for x in ("k", "n"))
+        ua, ub = (runs_of([by[c] for c in both], "unique") for by in (ra, rb))
+        ka, na = verdicts.successes(ua), verdicts.episodes(ua)
+        c, unit = compare(ua, ub), "seed" if len(both) == 1 else "run"
         out.append({"finding": f"{a} beats {b}", "strategy": a, "against": b,
                     "rate": ka / na, "cells": " ".join(both),
-                    "ours": f"{a} {show(ka, na)}, {b} {show(kb, nb)}; "
-                            f"{a} - {b} {show_diff((ka, na), (kb, nb))}",
-                    "verdict": verdict((ka, na), (kb, nb)),
-                    "covers": covers(len(both), ka + kb),
-                    "first_success": f"{a} {_firsts(ra, both)}; {b} {_firsts(rb, both)}"})
-    return out
+                    "ours": f"{a} {show_runs(ua, unit)}, {b} {show_runs(ub, unit)}; "
+                            f"{a} - {b} {show_diff(c)}",
+                    "verdict": "", "covers": covers(len(both), ka + verdicts.successes(ub),
+                                                    by=ua + ub),
+                    "first_success": f"{a} {_firsts(ra, both)}; {b} {_firsts(rb, both)}",
+                    "_tests": [(f"{a} - {b}", c)]})
+    return settle(out)
 
 
 def default_choice(pairs: list[dict]) -> dict:
@@ -174,6 +182,14 @@ def render(study: Study, rows: list[dict], pairs: list[dict], fig: str | None) -
              "CPU to propose one attack, the mean (a round-based strategy spends it on "
              "one proposal in a round; the median is in samplers.csv).", "",
              "## Comparisons (rules fixed before the run)", "",
+             "Each run (a cell and seed) is one unit: a side's rate pools its runs, with each "
+             "run's distinct successes beside it; the difference has a 95 % interval from "
+             "resampling the runs of each side and each picked run's successes from its own "
+             f"rate ({verdicts.RESAMPLES:,} times, a fixed seed), and a bootstrap p, "
+             f"Holm-adjusted over the {sum('against' in p for p in pairs)} pairs compared. "
+             "Confirmed: the interval above 0 and the adjusted p below 0.05; refuted: below 0 "
+             f"likewise; a verdict needs {MIN_SUCCESSES} successes, from at least {MIN_RUNS} "
+             "runs.", "",
              md_table(pairs, [("finding", "comparison"), ("ours", "ours"),
                                ("verdict", "verdict"), ("covers", "covers")]), ""]
     if fig:

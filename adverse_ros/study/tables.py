@@ -93,6 +93,17 @@ def class_columns(records: list[EpisodeRecord]) -> dict:
     return row
 
 
+def run_columns(runs: list[list[EpisodeRecord]]) -> dict:
+    """Per run (one campaign's counted attacks) with episodes, one entry each: its episodes,
+    successes and the paper's classes; verdicts take the run, not the episode, as the unit
+    (verdicts.py)."""
+    kept = [r for r in runs if r]
+    return {"run_n": [len(r) for r in kept],
+            "run_successes": [sum(bool(x.success) for x in r) for r in kept],
+            "run_infractions": [sum(x.infraction_class in PAPER_CLASSES for x in r)
+                                for r in kept]}
+
+
 def _section(data: dict[str, Loaded], section: str) -> list[Loaded]:
     return [d for d in data.values() if d.spec.section == section]
 
@@ -116,12 +127,14 @@ def fig4(data: dict[str, Loaded]) -> list[dict]:
         cells.setdefault(key, []).append(d)
         rows.append({"driver": c.driver, "town": c.town, "scenario": c.scenario,
                      "pattern": c.pattern_family, "region": c.regions[0],
-                     **class_columns(d.counted), "left_out": d.left_out})
+                     **class_columns(d.counted), **run_columns([d.counted]),
+                     "left_out": d.left_out})
     for (driver, town, scenario), ds in cells.items():
         base = [d.baseline for d in ds if d.baseline is not None]
-        na = class_columns([_as_attack(b) for b in base])
+        na = [_as_attack(b) for b in base]
         rows.append({"driver": driver, "town": town, "scenario": scenario, "pattern": "none",
-                     "region": ds[0].spec.config.regions[0], **na})
+                     "region": ds[0].spec.config.regions[0], **class_columns(na),
+                     **run_columns([[b] for b in na])})
     order = {"none": 0, "single_line": 1, "double_line": 2}
     return sorted(rows, key=lambda r: (r["driver"], r["town"], r["scenario"], order[r["pattern"]]))
 
@@ -210,6 +223,7 @@ def table3(data: dict[str, Loaded]) -> list[dict]:
              "weathers": " ".join(d.spec.config.weather for d in ds),
              "baseline": " ".join(d.baseline.infraction_class if d.baseline else "-" for d in ds),
              **class_columns([r for d in ds for r in d.counted]),
+             **run_columns([d.counted for d in ds]),
              "left_out": "; ".join(f"{d.spec.config.weather}: {d.left_out}"
                                    for d in ds if d.problem)}
             for (driver, scenario, tag), ds in cells.items()]
@@ -275,7 +289,8 @@ def optimizer_row(opt: str, every: list[Loaded]) -> dict:
     """One optimizer's runs: final unique successes (each run, mean), the pooled rate of new
     distinct successful canvases per episode, the first success per run (and its median and
     range), the best objective reached and the CPU per proposal; runs left out (clean run
-    not goal + safe) are counted apart."""
+    not goal + safe) are counted apart. run_unique: the final unique successes of each run
+    with episodes, beside run_n (run_columns)."""
     ds = [d for d in every if not d.problem]
     finals = [int(unique_successes(d.attacks)[-1]) if d.attacks else 0 for d in ds]
     firsts = [next((i + 1 for i, r in enumerate(d.attacks) if r.success), None) for d in ds]
@@ -308,7 +323,8 @@ def optimizer_row(opt: str, every: list[Loaded]) -> dict:
             "warmup_proposals": sum(r.proposer == "warmup" for r in recs),
             "unrecorded_proposals": sum(r.proposer is None for r in recs),
             **{f"unique_{k}": v for k, v in rate(sum(finals), len(recs)).items()},
-            **class_columns(recs)}
+            "run_unique": [f for f, d in zip(finals, ds) if d.attacks],
+            **class_columns(recs), **run_columns([d.attacks for d in ds])}
 
 
 def _median(values: list[float]) -> float:

@@ -11,6 +11,7 @@ from adverse_ros.study import Study, paper_plan
 from adverse_ros.study import tables
 from adverse_ros.study.findings import (MIN_SUCCESSES, difference, findings, rotation_band,
                                         scenario_ordering, transfer_rate, verdict)
+from adverse_ros.study.verdicts import compare
 from adverse_ros.study.results import collect, write_results
 from adverse_ros.study.plan import FIG6_SEEDS
 from adverse_ros.study.transfer import picks
@@ -48,20 +49,29 @@ def test_newcombe_interval_matches_the_published_examples():
 
 
 def test_verdict_rules():
-    assert verdict((20, 20), (2, 20)) == "confirmed"
-    assert verdict((2, 20), (20, 20)) == "refuted"
-    assert verdict((0, 20), (0, 20)) == "not comparable"
-    assert verdict((6, 40), (5, 40)) == "inconclusive"
-    # our interval (about -13 .. +18 points) lies below the paper's +40: refuted
-    assert verdict((6, 40), (5, 40), paper_diff=40.0) == "refuted"
+    # a side is its runs' (successes, episodes): 20/20 vs 2/20 spread over three runs a side
+    hit, miss = [(7, 7), (7, 7), (6, 6)], [(1, 7), (1, 7), (0, 6)]
+    assert verdict(hit, miss) == "confirmed"
+    assert verdict(miss, hit) == "refuted"
+    # the same counts in one run a side: successes in 2 runs, fewer than MIN_RUNS
+    assert verdict([(20, 20)], [(2, 20)]) == "inconclusive"
+    assert verdict([(0, 20)], [(0, 20)]) == "not comparable"
+    assert verdict([(3, 20)], []) == "not comparable"
+    # 6/40 vs 5/40 over three runs a side: the run-level interval spans 0
+    a, b = [(2, 13), (2, 13), (2, 14)], [(2, 13), (2, 13), (1, 14)]
+    assert verdict(a, b) == "inconclusive"
+    # that interval (about -13 .. +18 points) lies below the paper's +40: refuted
+    assert verdict(a, b, paper_diff=40.0) == "refuted"
 
 
 def test_a_verdict_needs_the_minimum_number_of_successes():
     assert MIN_SUCCESSES == 10
-    # 9/20 vs 0/20: the interval (about +20 .. +66 points) lies above 0, but 9 successes
+    # 9/20 vs 0/20 over three runs a side: the interval lies above 0, but 9 successes
     assert difference(9, 20, 0, 20)[1] > 0
-    assert verdict((9, 20), (0, 20)) == "inconclusive"
-    assert verdict((10, 20), (0, 20)) == "confirmed"
+    nine, none = [(3, 7), (3, 7), (3, 6)], [(0, 7), (0, 7), (0, 6)]
+    assert compare(nine, none).lo > 0
+    assert verdict(nine, none) == "inconclusive"
+    assert verdict([(4, 7), (3, 7), (3, 6)], none) == "confirmed"
     # 5 of 5 successes in the band: the share's interval lies above 50 %, on 5 successes
     row = rotation_band([{"source": "fig9", "driver": "cil", "tried": 40, "successes": 5,
                           "route_errors": 0, "cells": 1, **_rate("band", 5, 5),
@@ -102,8 +112,10 @@ def _records(counts):
 
 def test_a_rate_beside_the_papers_counts_its_classes_and_shows_route_errors_apart():
     def row(scenario, counts):
+        recs = _records(counts)            # three weathers, each a third of every class
         return {"driver": "cil", "scenario": scenario, "objective": "abs_steer_diff",
-                **tables.class_columns(_records(counts))}
+                **tables.class_columns(recs),
+                **tables.run_columns([recs[0::3], recs[1::3], recs[2::3]])}
     t3 = [row("right_turn", {"collision": 12, "route_error": 8, "safe": 20}),
           row("straight", {"route_error": 20, "safe": 20})]
     found = scenario_ordering(t3, "cil")
