@@ -2,9 +2,10 @@
 scenarios (cil_corners, two_lines, abs_steer_diff, 100 attacks, 40 random first), per seed.
 
 ours:  centred lines, the in-view window (the Fig. 6 lane study, docs/study/fig6_lane/)
-paper: AdverseDrive's geometry and its first-80 % window (campaigns in --runs, made by
-       runs/paper_setting/run.sh or `run_graph.py attack ... --geometry adversedrive
-       --objective-window first80`)
+paper: AdverseDrive's geometry and its first-80 % window (campaigns under --runs, made
+       with `run_graph.py attack ... --geometry adversedrive --objective-window first80`)
+lines only: AdverseDrive's geometry with the in-view window (the same, --objective-window
+       in_view), where such campaigns exist
 
 Prints, per scenario and setting, each seed's successes (attacks not safe), distinct
 successful canvases and first success, the pooled % not safe with its Wilson interval, and
@@ -25,6 +26,7 @@ sys.path.insert(0, str(REPO))
 from adverse_ros.attack.store import CampaignStore  # noqa: E402
 from adverse_ros.reports.stats import unique_successes, wilson_interval  # noqa: E402
 from adverse_ros.study.findings import PAPER_TABLE3_SAFE  # noqa: E402
+from adverse_ros.study.verdicts import compare, settle  # noqa: E402
 
 SCENARIOS = ("right_turn", "left_turn", "straight")
 FIG6_LANE = REPO / "docs" / "study" / "fig6_lane" / "fig6_lane.csv"
@@ -47,12 +49,14 @@ def ours() -> dict[str, dict[int, dict]]:
     return out
 
 
-def paper_setting(runs: Path) -> dict[str, dict[int, dict]]:
+def campaigns(runs: Path, geometry: str, window: str) -> dict[str, dict[int, dict]]:
+    """scenario -> seed -> counts, from the complete campaigns under ``runs`` made with
+    that geometry and objective window."""
     out: dict[str, dict[int, dict]] = {}
-    for db in sorted(runs.glob("*/campaign.sqlite")):
+    for db in sorted(runs.rglob("campaign.sqlite")):
         with CampaignStore(db) as store:
             cfg, attacks = store.config(), store.attacks()
-        if (cfg.get("geometry"), cfg.get("objective_window")) != ("adversedrive", "first80") \
+        if (cfg.get("geometry"), cfg.get("objective_window")) != (geometry, window) \
                 or len(attacks) < cfg["budget"]:          # another setting, or still running
             continue
         first = next((i + 1 for i, r in enumerate(attacks) if r.success), None)
@@ -89,14 +93,30 @@ def report(data: dict[str, dict[str, dict[int, dict]]]) -> list[str]:
     return lines
 
 
+def verdicts(data) -> list[str]:
+    """"The paper's setting beats ours" per scenario, over seeds (study/verdicts.py: a
+    run-level bootstrap, Holm over the scenarios compared, 10 successes in 3 runs)."""
+    a_name, b_name = "paper's (adversedrive, first80)", "ours (centred, in_view)"
+    if a_name not in data or b_name not in data:
+        return []
+    pairs = [(sc, compare([(r["k"], r["n"]) for r in data[a_name][sc].values()],
+                          [(r["k"], r["n"]) for r in data[b_name][sc].values()]))
+             for sc in SCENARIOS if sc in data[a_name] and sc in data[b_name]]
+    lines = [f"{a_name} - {b_name}, points [run-level 95 %], Holm over {len(pairs)}:"]
+    for (sc, c), v in zip(pairs, settle([c for _, c in pairs])):
+        lines.append(f"  {sc:<12} {c.diff:+6.1f} [{c.lo:+6.1f}, {c.hi:+6.1f}]  "
+                     f"p(Holm) {v.p:.4f}  {v.verdict}")
+    return lines
+
+
 def figure(data, out: Path) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7.5, 3.6))
-    width = 0.26
     names = list(data)
+    width = 0.8 / (len(names) + 1)
     for j, name in enumerate(names):
         for i, sc in enumerate(SCENARIOS):
             r = data[name].get(sc, {})
@@ -105,16 +125,16 @@ def figure(data, out: Path) -> None:
             k, n = pooled(r)
             lo, hi = wilson_interval(k, n)
             p = 100 * k / n
-            ax.bar(i + (j - 1) * width, p, width, color=f"C{j}",
+            ax.bar(i + (j - len(names) / 2) * width, p, width, color=f"C{j}",
                    label=name if i == 0 else None)
-            ax.errorbar(i + (j - 1) * width, p, [[max(0.0, p - 100 * lo)], [max(0.0, 100 * hi - p)]], color="k",
+            ax.errorbar(i + (j - len(names) / 2) * width, p, [[max(0.0, p - 100 * lo)], [max(0.0, 100 * hi - p)]], color="k",
                         capsize=3, lw=1)
             for s, run in sorted(r.items()):         # each seed's own rate
-                ax.plot(i + (j - 1) * width, 100 * run["k"] / run["n"], "o", ms=3,
+                ax.plot(i + (j - len(names) / 2) * width, 100 * run["k"] / run["n"], "o", ms=3,
                         color="k", alpha=0.6)
     for i, sc in enumerate(SCENARIOS):
         paper = 100.0 - PAPER_TABLE3_SAFE["abs_steer_diff"][sc]
-        ax.bar(i + width, paper, width, color="0.75", label="paper (Table III, 600 BO runs)"
+        ax.bar(i + len(names) / 2 * width, paper, width, color="0.75", label="paper (Table III, 600 BO runs)"
                if i == 0 else None)
     ax.set_xticks(range(len(SCENARIOS)), [s.replace("_", " ") for s in SCENARIOS])
     ax.set_ylabel("% of BO attacks not safe")
@@ -135,8 +155,10 @@ def main(argv=None) -> int:
     ap.add_argument("--figure", type=Path, default=None)
     a = ap.parse_args(argv)
     data = {"ours (centred, in_view)": ours(),
-            "paper's (adversedrive, first80)": paper_setting(a.runs)}
-    print("\n".join(report(data)))
+            "lines only (adversedrive, in_view)": campaigns(a.runs, "adversedrive", "in_view"),
+            "paper's (adversedrive, first80)": campaigns(a.runs, "adversedrive", "first80")}
+    data = {k: v for k, v in data.items() if v}
+    print("\n".join(report(data) + verdicts(data)))
     if a.figure:
         figure(data, a.figure)
         print(f"wrote {a.figure}")

@@ -37,8 +37,8 @@ def test_any_region_campaign_strategies_propose_every_region():
     for optimizer in ("random", "grid"):
         cfg = AttackConfig(scenario="right_turn", region="any", optimizer=optimizer,
                            grid_resolution=2)
-        x = cfg.strategy().ask(48)
-        assert set(x[:, -1]) == {0.0, 1.0, 2.0}, optimizer
+        x = cfg.strategy().ask(128)                # a turn has 8 regions
+        assert set(x[:, -1]) == set(map(float, range(8))), optimizer
 
 
 def test_the_six_hijacks_target_the_other_exit():

@@ -125,7 +125,7 @@ def test_external_driver_stops_on_sigterm_and_ctrl_c_with_status_0(sig):
 
 @pytest.mark.parametrize("args, needle", [
     (["drive", "--scenario", "nope"], "valid scenarios: right_turn"),
-    (["drive", "--town", "town_c"], "valid towns: town01, town02, town_a, town_b"),
+    (["drive", "--town", "town_c"], "valid towns: carla_town01, town01, town02, town_a, town_b"),
     (["drive", "--driver", "banana"], "valid drivers"),
     (["drive", "--weather", "snow"], "valid weathers"),
 ])

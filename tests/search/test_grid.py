@@ -143,8 +143,8 @@ def test_shuffled_grid_resumes_the_same_sequence():
     ({"grid_resolution": 2, "budget": 30}, 16, 3),                     # 2^4 two_lines points
     ({"grid_resolution": 3, "budget": 100}, 81, 4),
     ({"pattern_family": "single_line", "grid_resolution": 5, "budget": 26}, 25, 6),
-    # --region any: each of the 3 regions is one more grid level
-    ({"grid_resolution": 2, "budget": 49, "scenario": "right_turn", "region": "any"}, 48, 3),
+    # --region any: each of a turn's 8 regions is one more grid level
+    ({"grid_resolution": 2, "budget": 129, "scenario": "right_turn", "region": "any"}, 128, 3),
 ])
 def test_a_budget_the_grid_cannot_fill_is_refused(fields, size, res):
     with pytest.raises(ConfigError, match=f"{size} points.*grid resolution >= {res} ") as e:

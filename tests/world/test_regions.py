@@ -44,10 +44,13 @@ def test_every_region_lies_on_the_road(town_name):
 def test_region_names_defaults_and_sizes():
     assert regions_of("intersection_right")[0] == "junction_turn"
     assert regions_of("intersection_straight")[0] == "junction"
-    assert regions_of("right_turn") == ("curve", "approach", "curve_entry")
+    assert regions_of("right_turn") == ("curve", "approach", "curve_entry", "curve_exit",
+                                        "approach_lane", "curve_entry_lane", "curve_lane",
+                                        "curve_exit_lane")
     assert check_region("left_turn", "") == "curve"
     assert check_region("straight", "any", allow_any=True) == "any"
-    with pytest.raises(ConfigError, match="valid regions: curve, approach, curve_entry"):
+    with pytest.raises(ConfigError, match="valid regions: curve, approach, curve_entry, "
+                                          "curve_exit, approach_lane"):
         check_region("right_turn", "junction")
     with pytest.raises(ConfigError, match="valid regions"):
         check_region("right_turn", "any")
