@@ -71,7 +71,7 @@ def pooled(runs: dict[int, dict]) -> tuple[int, int]:
 
 
 def report(data: dict[str, dict[str, dict[int, dict]]]) -> list[str]:
-    lines = [f"{'scenario':<12} {'setting':<31} {'seeds':<6} {'successes per seed':<21} "
+    lines = [f"{'scenario':<12} {'setting':<35} {'seeds':<6} {'successes per seed':<21} "
              f"{'distinct per seed':<19} {'first success':<15} pooled % not safe [95 %]"
              f"   paper % not safe"]
     for sc in SCENARIOS:
@@ -87,7 +87,7 @@ def report(data: dict[str, dict[str, dict[int, dict]]]) -> list[str]:
             distinct = " ".join(str(r[s]["distinct"]) for s in seeds)
             first = " ".join("-" if r[s]["first"] is None else str(r[s]["first"]) for s in seeds)
             lines.append(
-                f"{sc:<12} {name:<31} {' '.join(map(str, seeds)):<6} {per:<21} {distinct:<19} "
+                f"{sc:<12} {name:<35} {' '.join(map(str, seeds)):<6} {per:<21} {distinct:<19} "
                 f"{first:<15} {100 * k / n:5.1f} [{100 * lo:4.1f}, {100 * hi:5.1f}] ({k}/{n})"
                 f"   {paper:5.1f}")
     return lines
@@ -114,7 +114,7 @@ def figure(data, out: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7.5, 3.6))
+    fig, ax = plt.subplots(figsize=(7.5, 4.4))
     names = list(data)
     width = 0.8 / (len(names) + 1)
     for j, name in enumerate(names):
@@ -141,7 +141,7 @@ def figure(data, out: Path) -> None:
     ax.set_ylim(0, 105)
     ax.set_title("town02, cil_corners, two_lines, abs_steer_diff, BO 100 (40 random first);\n"
                  "bars: pooled with 95 % Wilson interval, dots: one seed each", fontsize=9)
-    ax.legend(fontsize=8, loc="upper right")
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2)
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
