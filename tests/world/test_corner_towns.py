@@ -70,7 +70,7 @@ def test_town01_has_four_corners_driveable_both_ways_and_two_t_junctions():
     assert len(movements) == 2 * 6                    # every movement of both T-junctions
 
 
-@pytest.mark.parametrize("name", CORNER_TOWNS)
+@pytest.mark.parametrize("name", (*CORNER_TOWNS, "carla_town01"))
 def test_every_route_stays_on_its_own_lane(name):
     town = load_town(name)
     net = town.network

@@ -215,16 +215,12 @@ def _turn(route):
     return turn, float(np.median(1 / np.abs(k[curved])))
 
 
-def test_carla_town01_scenarios_turn_on_their_own_lanes():
+def test_carla_town01_scenarios_turn_as_the_papers():
+    """The six scenarios, 60-120 frames each (that every route keeps to its own lane is
+    tests/world/test_corner_towns.py's, for this town too)."""
     town = load_town("carla_town01")
     assert tuple(town.scenarios) == SCENARIOS
-    net = town.network
     for name, sc in {**town.scenarios, **town.training_routes}.items():
-        q = net.query(sc.route.xy)
-        assert np.isin(q.label, (LANE, JUNCTION)).all(), name
-        lane = q.label == LANE
-        heading = np.stack([np.cos(sc.route.yaw), np.sin(sc.route.yaw)], 1)
-        assert (np.einsum("ij,ij->i", heading[lane], q.lane_dir[lane]) > 0.7).all(), name
         assert 60 <= sc.max_frames <= 120, name
     (turn, r) = _turn(town.scenarios["right_turn"].route)
     assert turn == pytest.approx(-90, abs=2) and 6.0 <= r <= 8.0
