@@ -37,7 +37,7 @@ from ..world.scenarios import AttackRegion
 from ..world.towns import load_town
 from .dataset import DemoDataset, augment_image, collate, shard_paths_in, split_by_episode
 from .demonstrations import _collect, record_shards
-from .training import batch_loss, evaluate
+from .training import batch_loss, command_weights, evaluate
 
 POSE = "pose"                         # extra shard array: N x 3 rear-axle (x, y, yaw)
 
@@ -252,6 +252,32 @@ def _save_checkpoint(path: Path, state: dict) -> None:
     os.replace(tmp, path)
 
 
+def _validation(cfg: DefenceConfig, data, poses, va_idx, town: str) -> dict:
+    """Loaders of the held-out frames, clean and painted (every frame, the same painter
+    settings otherwise)."""
+    always = PaintConfig(1.0, cfg.paint.ahead_m, cfg.paint.side_m, cfg.paint.turn_deg,
+                         cfg.paint.size_m, cfg.paint.max_lines)
+    views = {"clean": PaintedFrames(data, poses, va_idx, None, False, cfg.seed + 1),
+             "painted": PaintedFrames(data, poses, va_idx, Painter(town, always), False,
+                                      cfg.seed + 1)}
+    return {k: DataLoader(v, batch_size=2 * cfg.batch_size, collate_fn=collate)
+            for k, v in views.items()}
+
+
+def _resumed(ckpt_path: Path, fresh: dict, model, opt) -> dict:
+    """The run's state: ``fresh``, or the checkpoint's (model and optimizer loaded) when one
+    of the same configuration exists."""
+    if not ckpt_path.is_file():
+        return fresh
+    saved = torch.load(ckpt_path, map_location="cpu", weights_only=True)
+    if saved["config"] != fresh["config"]:
+        raise ConfigError(f"{ckpt_path} was made with another configuration; remove it "
+                          f"or use another --run folder")
+    model.load_state_dict(saved["model"])
+    opt.load_state_dict(saved["optimizer"])
+    return {k: saved[k] for k in fresh}
+
+
 def finetune(cfg: DefenceConfig, progress: bool = True) -> dict:
     """Fine-tune (resumably) and write cfg.out_weights; returns the run's result dict, also
     written to run_dir/defence.json (losses on clean and on painted validation frames,
@@ -269,33 +295,18 @@ def finetune(cfg: DefenceConfig, progress: bool = True) -> dict:
     towns = sorted(set(data.town.tolist()))
     if len(towns) != 1:
         raise ConfigError(f"defence shards must come from one town, got {towns}")
-    painter = Painter(towns[0], cfg.paint)
     tr_idx, va_idx = split_by_episode(data.episode, cfg.val_fraction, cfg.seed)
     va_idx = va_idx[np.unique(np.linspace(0, len(va_idx) - 1, min(cfg.val_frames, len(va_idx))
                                           ).round().astype(int))]     # evenly, held-out episodes
-    train = PaintedFrames(data, poses, tr_idx, painter, True, cfg.seed)
-    val_views = {"clean": PaintedFrames(data, poses, va_idx, None, False, cfg.seed + 1),
-                 "painted": PaintedFrames(data, poses, va_idx, Painter(towns[0], PaintConfig(
-                     1.0, cfg.paint.ahead_m, cfg.paint.side_m, cfg.paint.turn_deg,
-                     cfg.paint.size_m, cfg.paint.max_lines)), False, cfg.seed + 1)}
-    val_loaders = {k: DataLoader(v, batch_size=2 * cfg.batch_size, collate_fn=collate)
-                   for k, v in val_views.items()}
+    train = PaintedFrames(data, poses, tr_idx, Painter(towns[0], cfg.paint), True, cfg.seed)
+    val_loaders = _validation(cfg, data, poses, va_idx, towns[0])
     model, meta = load_weights("cil", cfg.base_weights)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
-    _, inverse, counts = np.unique(data.command[tr_idx], return_inverse=True, return_counts=True)
-    weights = torch.as_tensor(1.0 / np.sqrt(counts[inverse]), dtype=torch.double)
+    weights = command_weights(data.command[tr_idx])
     per_epoch = len(tr_idx) // cfg.batch_size
     total = max(1, int(round(cfg.epochs * per_epoch)))
-    state = {"config": json.loads(json.dumps(asdict(cfg))), "step": 0, "losses": [],
-             "before": None, "seconds": 0.0}
-    if ckpt_path.is_file():
-        saved = torch.load(ckpt_path, map_location="cpu", weights_only=True)
-        if saved["config"] != state["config"]:
-            raise ConfigError(f"{ckpt_path} was made with another configuration; remove it "
-                              f"or use another --run folder")
-        model.load_state_dict(saved["model"])
-        opt.load_state_dict(saved["optimizer"])
-        state = {k: saved[k] for k in state}
+    state = _resumed(ckpt_path, {"config": json.loads(json.dumps(asdict(cfg))), "step": 0,
+                                 "losses": [], "before": None, "seconds": 0.0}, model, opt)
     if state["before"] is None:           # the undefended network on the same frames
         state["before"] = {k: evaluate(model, v, "l1", False)[0] for k, v in val_loaders.items()}
     bar = tqdm(total=total, initial=state["step"], unit="step", desc="defence fine-tune",

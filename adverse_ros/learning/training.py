@@ -93,6 +93,116 @@ def plot_losses(history: dict, path: Path, title: str, earlier: Sequence[dict] =
     return path
 
 
+def command_weights(commands: np.ndarray) -> torch.Tensor:
+    """Each frame's sampling weight. Turn commands are a small part of each episode: a frame
+    is drawn with probability proportional to 1/sqrt(frames of its command), a middle way
+    between the natural mix (branches for turns barely trained) and full balance (turn
+    frames repeated 7 times)."""
+    _, inverse, counts = np.unique(commands, return_inverse=True, return_counts=True)
+    return torch.as_tensor(1.0 / np.sqrt(counts[inverse]), dtype=torch.double)
+
+
+def _loaders(data: DemoDataset, tr_idx, va_idx, batch_size: int, augment: bool,
+             channels_last: bool, seed: int):
+    """(training loader, validation loader or None)."""
+    fmt = partial(collate, channels_last=channels_last)
+    g = torch.Generator().manual_seed(seed)
+    sampler = WeightedRandomSampler(command_weights(data.command[tr_idx]),
+                                    num_samples=len(tr_idx), replacement=True, generator=g)
+    tr_loader = DataLoader(data.view(tr_idx, augment=augment), batch_size=batch_size,
+                           sampler=sampler, collate_fn=fmt,
+                           drop_last=len(tr_idx) >= 2 * batch_size)
+    va_loader = DataLoader(data.view(va_idx, augment=False), batch_size=2 * batch_size,
+                           collate_fn=fmt) if len(va_idx) else None
+    return tr_loader, va_loader
+
+
+def _starting_model(model_name: str, model_kwargs: dict, init, channels_last: bool):
+    """(the network, fresh or from ``init``'s weights; the records of the runs before it)."""
+    model = build_model(model_name, **model_kwargs)
+    earlier = []
+    if init is not None:
+        start, start_meta = load_weights(model_name, init, **model_kwargs)
+        model.load_state_dict(start.state_dict())
+        earlier = [*start_meta.get("earlier_runs", []),
+                   {k: start_meta.get(k) for k in ("epochs_run", "seconds", "best_score", "stopped",
+                                                   "train_loss", "val_loss")}]
+    if channels_last:
+        model = model.to(memory_format=torch.channels_last)
+    return model, earlier
+
+
+class _Budget:
+    """When training stops: after ``max_steps`` optimiser steps, or before the wall clock
+    passes ``deadline`` (leaving time to validate). Counts steps, samples and training time."""
+
+    def __init__(self, deadline: float, max_steps: int | None, n_val: int):
+        self.deadline, self.max_steps, self.n_val = deadline, max_steps, n_val
+        self.steps, self.n_seen, self.train_s = 0, 0, 0.0
+        self.val_s: float | None = None            # measured validation time, once known
+
+    @property
+    def rate(self) -> float:
+        return self.n_seen / max(self.train_s, 1e-9)
+
+    def room_for_an_epoch(self, last_epoch_s: float) -> bool:
+        """A sliver of an epoch is not worth starting: a quarter of the last one must fit."""
+        if self.val_s is None:
+            return True
+        left = self.deadline - time.monotonic() - self.val_s - 5.0
+        return left >= 0.25 * (last_epoch_s - self.val_s)
+
+    def stop_now(self) -> str | None:
+        if self.max_steps is not None and self.steps >= self.max_steps:
+            return "max_steps"
+        # until measured, guess validation time: forward-only is ~3x cheaper
+        val_s = self.val_s if self.val_s is not None else self.n_val / (3.0 * self.rate)
+        return "max_minutes" if time.monotonic() + val_s + 5.0 > self.deadline else None
+
+
+def _train_epoch(model, loader, opt, loss: str, bf16: bool, budget: _Budget,
+                 bar) -> tuple[float, int, str | None]:
+    """One pass (or until the budget says stop): (summed batch loss, batches, why stopped)."""
+    run_loss, nb, stop = 0.0, 0, None
+    try:
+        tb = time.monotonic()  # throughput includes batch assembly + augmentation
+        for batch in loader:
+            loss_t, _ = batch_loss(model, batch, loss, bf16)
+            opt.zero_grad(set_to_none=True)
+            loss_t.backward()
+            opt.step()
+            budget.steps, nb = budget.steps + 1, nb + 1
+            run_loss += float(loss_t.detach())
+            budget.n_seen += len(batch["target"])
+            budget.train_s, tb = budget.train_s + time.monotonic() - tb, time.monotonic()
+            if bar:
+                bar.update(1)
+                bar.set_postfix(loss=f"{run_loss / nb:.4f}", sps=f"{budget.rate:.0f}")
+            stop = budget.stop_now()
+            if stop:
+                break
+    except KeyboardInterrupt:
+        stop = "interrupted"
+    finally:
+        if bar:
+            bar.close()
+    return run_loss, nb, stop
+
+
+def _record(model_name: str, data: DemoDataset, tr_idx, va_idx, earlier: list, **settings) -> dict:
+    """What the weights' card and the JSON log say about the run's data and settings."""
+    cmds = data.command[tr_idx]
+    return {"model": model_name, **settings,
+            "n_train": int(len(tr_idx)), "n_val": int(len(va_idx)),
+            "n_episodes": int(len(np.unique(data.episode))),
+            "n_val_episodes": int(len(np.unique(data.episode[va_idx]))),
+            "frames_per_command": {COMMAND_NAMES.get(int(c), str(int(c))): int((cmds == c).sum())
+                                   for c in np.unique(cmds)},
+            "data_bytes": data.nbytes, "shards": [p.name for p in data.paths],
+            "towns": sorted(set(data.town.tolist())),
+            "weathers": sorted(set(data.weather.tolist())), "earlier_runs": earlier}
+
+
 def train(model_name: str, shard_paths: Sequence[str | Path], out_weights: str | Path,
           epochs: int = 10, batch_size: int = 64, lr: float = 2e-4, seed: int = 0,
           max_minutes: float | None = None, out_dir: str | Path = "runs/train",
@@ -115,108 +225,48 @@ def train(model_name: str, shard_paths: Sequence[str | Path], out_weights: str |
     if epochs < 1 or batch_size < 1 or lr <= 0 or loss not in ("l1", "mse"):
         raise ConfigError("need epochs >= 1, batch_size >= 1, lr > 0, loss in {l1, mse}")
     t0 = time.monotonic()
-    deadline = t0 + 60.0 * max_minutes if max_minutes else float("inf")
     torch.set_num_threads(num_threads)
     random.seed(seed)
     np.random.seed(seed)
     torch.manual_seed(seed)
     bf16 = bf16_fast() if bf16 is None else bf16
-    out_dir = Path(out_dir)
+    out_dir, model_kwargs = Path(out_dir), model_kwargs or {}
 
     data = DemoDataset(shard_paths_in(shard_paths), seed=seed)
     tr_idx, va_idx = split_by_episode(data.episode, val_fraction, seed)
-    fmt = partial(collate, channels_last=channels_last)
-    train_view = data.view(tr_idx, augment=augment)
-    g = torch.Generator().manual_seed(seed)
-    # Turn commands are a small part of each episode: sample each frame with probability
-    # proportional to 1/sqrt(frames of its command), a middle way between the natural mix
-    # (branches for turns barely trained) and full balance (turn frames repeated 7 times).
-    cmd_tr = data.command[tr_idx]
-    _, inverse, counts = np.unique(cmd_tr, return_inverse=True, return_counts=True)
-    weights = torch.as_tensor(1.0 / np.sqrt(counts[inverse]), dtype=torch.double)
-    sampler = WeightedRandomSampler(weights, num_samples=len(tr_idx), replacement=True, generator=g)
-    tr_loader = DataLoader(train_view, batch_size=batch_size, sampler=sampler,
-                           collate_fn=fmt, drop_last=len(tr_idx) >= 2 * batch_size)
-    va_loader = DataLoader(data.view(va_idx, augment=False), batch_size=2 * batch_size,
-                           collate_fn=fmt) if len(va_idx) else None
-
-    model = build_model(model_name, **(model_kwargs or {}))
-    earlier = []
-    if init is not None:
-        start, start_meta = load_weights(model_name, init, **(model_kwargs or {}))
-        model.load_state_dict(start.state_dict())
-        earlier = [*start_meta.get("earlier_runs", []),
-                   {k: start_meta.get(k) for k in ("epochs_run", "seconds", "best_score", "stopped",
-                                                   "train_loss", "val_loss")}]
-    if channels_last:
-        model = model.to(memory_format=torch.channels_last)
+    tr_loader, va_loader = _loaders(data, tr_idx, va_idx, batch_size, augment, channels_last, seed)
+    model, earlier = _starting_model(model_name, model_kwargs, init, channels_last)
     opt = torch.optim.Adam(model.parameters(), lr=lr)
     sched = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, factor=0.5, patience=1)
-    cmds = data.command[tr_idx]
-    meta = {"model": model_name, "model_kwargs": model_kwargs or {}, "seed": seed,
-            "batch_size": batch_size, "lr0": lr, "loss": loss, "augment": augment,
-            "bf16": bf16, "channels_last": channels_last, "num_threads": num_threads,
-            "n_train": int(len(tr_idx)), "n_val": int(len(va_idx)),
-            "n_episodes": int(len(np.unique(data.episode))),
-            "n_val_episodes": int(len(np.unique(data.episode[va_idx]))),
-            "frames_per_command": {COMMAND_NAMES.get(int(c), str(int(c))): int((cmds == c).sum())
-                                   for c in np.unique(cmds)},
-            "data_bytes": data.nbytes, "shards": [p.name for p in data.paths],
-            "towns": sorted(set(data.town.tolist())),
-            "weathers": sorted(set(data.weather.tolist())), "earlier_runs": earlier}
+    meta = _record(model_name, data, tr_idx, va_idx, earlier, model_kwargs=model_kwargs,
+                   seed=seed, batch_size=batch_size, lr0=lr, loss=loss, augment=augment,
+                   bf16=bf16, channels_last=channels_last, num_threads=num_threads)
     hist = {"train_loss": [], "val_loss": [], "val_mae": [], "lr": [], "epoch_s": [],
             "batches": []}  # batches < len(loader) marks a partial (capped) last epoch
-    best, best_state, best_epoch, steps, stop = float("inf"), None, 0, 0, "epochs"
-    n_seen, train_s, val_s_est = 0, 0.0, None
+    best, best_state, best_epoch, stop = float("inf"), None, 0, "epochs"
+    budget = _Budget(t0 + 60.0 * max_minutes if max_minutes else float("inf"), max_steps,
+                     len(va_idx))
 
     for epoch in range(1, epochs + 1):
-        if hist["epoch_s"] and val_s_est is not None:  # a sliver of an epoch is not worth it
-            left = deadline - time.monotonic() - val_s_est - 5.0
-            if left < 0.25 * (hist["epoch_s"][-1] - val_s_est):
-                stop = "max_minutes"
-                break
+        if hist["epoch_s"] and not budget.room_for_an_epoch(hist["epoch_s"][-1]):
+            stop = "max_minutes"
+            break
         data.set_epoch(epoch)
         model.train()
-        te, run_loss, nb = time.monotonic(), 0.0, 0
+        te = time.monotonic()
         bar = None
         if progress:
             from tqdm import tqdm
             bar = tqdm(total=len(tr_loader), desc=f"{model_name} epoch {epoch}/{epochs}",
                        unit="batch", file=sys.stderr, dynamic_ncols=True)
-        try:
-            tb = time.monotonic()  # throughput includes batch assembly + augmentation
-            for batch in tr_loader:
-                loss_t, _ = batch_loss(model, batch, loss, bf16)
-                opt.zero_grad(set_to_none=True)
-                loss_t.backward()
-                opt.step()
-                steps, nb = steps + 1, nb + 1
-                run_loss += float(loss_t.detach())
-                n_seen += len(batch["target"])
-                train_s, tb = train_s + time.monotonic() - tb, time.monotonic()
-                rate = n_seen / max(train_s, 1e-9)
-                if bar:
-                    bar.update(1)
-                    bar.set_postfix(loss=f"{run_loss / nb:.4f}", sps=f"{rate:.0f}")
-                # until measured, guess validation time: forward-only is ~3x cheaper
-                val_s = val_s_est if val_s_est is not None else len(va_idx) / (3.0 * rate)
-                if max_steps is not None and steps >= max_steps:
-                    stop = "max_steps"
-                    break
-                if time.monotonic() + val_s + 5.0 > deadline:
-                    stop = "max_minutes"
-                    break
-        except KeyboardInterrupt:
-            stop = "interrupted"
-        finally:
-            if bar:
-                bar.close()
+        run_loss, nb, why = _train_epoch(model, tr_loader, opt, loss, bf16, budget, bar)
+        stop = why or stop
         if nb == 0:
             break
         tv = time.monotonic()
         if va_loader is not None:
             val, mae = evaluate(model, va_loader, loss, bf16)
-            val_s_est = time.monotonic() - tv
+            budget.val_s = time.monotonic() - tv
         else:
             val, mae = None, None
         score = run_loss / nb if val is None else val
@@ -240,8 +290,8 @@ def train(model_name: str, shard_paths: Sequence[str | Path], out_weights: str |
 
     seconds = time.monotonic() - t0
     result = {**meta, **hist, "weights": str(out_weights), "epochs_run": len(hist["lr"]),
-              "steps": steps, "best_epoch": best_epoch, "best_score": best, "stopped": stop,
-              "seconds": seconds, "samples_per_s": n_seen / max(train_s, 1e-9)}
+              "steps": budget.steps, "best_epoch": best_epoch, "best_score": best,
+              "stopped": stop, "seconds": seconds, "samples_per_s": budget.rate}
     if best_state is not None:
         model.load_state_dict(best_state)
         save_weights(model, out_weights, result)
