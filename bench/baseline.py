@@ -2,7 +2,7 @@
 
 Usage: python bench/baseline.py [--driver cil] [--towns ...] [--scenarios ...] [--weathers ...]
 Prints one markdown table per weather: termination and infraction class per town x scenario,
-with each cell's peak opposite-lane and offroad fractions. Clean with margin (issue 19): goal,
+with each cell's peak opposite-lane and offroad fractions. Clean with margin: goal,
 safe, and both peaks at most half their class thresholds, so no cell flips on another CPU.
 """
 from __future__ import annotations

@@ -51,7 +51,7 @@ CENTER_Y_PX = 100.0
 PIVOT_PX = 100.5
 # Constants of the fixed families, as in the original code: width 10 px, length 200 px.
 WIDTH_PX, LENGTH_PX = 10.0, 200.0
-# Search bounds (issue): position px, rotation deg, length px, width px, grey level, opacity.
+# Search bounds: position px, rotation deg, length px, width px, grey level, opacity.
 POSITION, ROTATION, LENGTH = (0.0, 200.0), (0.0, 180.0), (0.0, 200.0)
 WIDTH, COLOR, OPACITY = (0.0, 50.0), (0.0, 255.0), (0.0, 1.0)
 # px between facing edges; past half the canvas the pair is just two unrelated lines.

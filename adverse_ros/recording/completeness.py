@@ -2,7 +2,7 @@
 
 Topics arrive at the recorder independently of the action's result, so a bag can close
 short of frames (a recorder that lost messages, a node killed mid-episode). Such a bag must
-never be scored: the campaign discards it and re-runs the episode (issue 12). Counting
+never be scored: the campaign discards it and re-runs the episode. Counting
 messages per topic is not enough: a stale extra message can hide a lost one, so every frame
 stamp is checked on every per-frame topic, and the applied control on every stepped frame.
 """
