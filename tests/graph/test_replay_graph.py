@@ -200,7 +200,7 @@ def test_replay_answers_the_parameter_services_while_it_plays(domain_env, tmp_pa
         assert player.poll() is None, player.stderr.read()[-1000:]      # still playing
     finally:
         player.send_signal(signal.SIGINT)
-        _finish(player, 20)
+        _finish(player)                     # 45 s: a replay graph stopping on a loaded machine
     assert probe.stdout.strip() == "answered", probe.stderr[-1000:]
     assert player.returncode == 130                 # Ctrl-C of a looping replay: stopped
 
