@@ -16,7 +16,8 @@ pictures and the report after it), timed inside the command by wrapping those ca
 
 Usage: python bench/campaign_path.py [--driver cil] [--scenario right_turn] [--episodes 8]
        [--startup 1 2]
-       python bench/campaign_path.py --end-to-end 1 2 [--budget 30] [--rounds 2] [--optimizer random]
+       python bench/campaign_path.py --end-to-end 1 2 [--leads 0 1] [--budget 30] [--rounds 2]
+       [--optimizer random]
 """
 from __future__ import annotations
 
@@ -127,7 +128,7 @@ def startup(cfg: AttackConfig, n: int) -> float:
         return time.perf_counter() - t
 
 
-SPLIT = ("start-up", "proposals", "episodes and the rest", "pictures and report")
+SPLIT = ("start-up", "waiting for proposals", "episodes and the rest", "pictures and report")
 
 
 def timed_attack(argv: list[str]) -> None:
@@ -136,7 +137,7 @@ def timed_attack(argv: list[str]) -> None:
     import json
 
     import cli.pools
-    from adverse_ros.attack import pool as parallel
+    from adverse_ros.attack import proposals
     from adverse_ros import reports
     from cli import main as run_graph
 
@@ -153,7 +154,7 @@ def timed_attack(argv: list[str]) -> None:
                 spent[phase] += time.perf_counter() - t
         setattr(owner, name, wrapper)
 
-    timing(parallel.ProposalBook, "propose", "proposals")
+    timing(proposals.ProposalBook, "take", "waiting for proposals")
     for name in ("attack_view", "trajectories", "build_report"):
         timing(reports, name, "pictures and report")
     opened = cli.pools.open_pool
@@ -173,36 +174,39 @@ def timed_attack(argv: list[str]) -> None:
 
 
 def end_to_end(a) -> None:
-    """Wall seconds of `run_graph.py attack` with each worker count, rounds interleaved,
-    each run split into SPLIT's phases."""
+    """Wall seconds of `run_graph.py attack` with each worker count and proposal lead, rounds
+    interleaved, each run split into SPLIT's phases."""
     import json
 
-    runs: dict[int, list[dict]] = {n: [] for n in a.end_to_end}
+    runs: dict[tuple[int, int], list[dict]] = {(n, lead): [] for n in a.end_to_end
+                                               for lead in a.leads}
     for r in range(a.rounds):
-        for n in a.end_to_end:
+        for n, lead in runs:
             out = Path(tempfile.mkdtemp(prefix=f"bench_e2e_{n}_"))
             argv = ["--driver", a.driver, "--scenario", a.scenario, "--budget", str(a.budget),
-                    "--workers", str(n), "--out", str(out / "campaign")] + (
+                    "--workers", str(n), "--proposal-lead", str(lead),
+                    "--out", str(out / "campaign")] + (
                         ["--optimizer", a.optimizer] if a.optimizer else [])
             t = time.perf_counter()
             p = subprocess.run([sys.executable, __file__, "--timed-attack", *argv],
                                check=True, capture_output=True, text=True)
             row = json.loads(p.stdout.strip().splitlines()[-1])
             row["wall"] = time.perf_counter() - t          # from the prompt: imports too
-            runs[n].append(row)
-            print(f"round {r}: {n} worker(s) {row['wall']:.1f} s (" + ", ".join(
+            runs[(n, lead)].append(row)
+            print(f"round {r}: {n} worker(s), lead {lead}: {row['wall']:.1f} s (" + ", ".join(
                 f"{k} {row[k]:.1f}" for k in SPLIT) + ")", flush=True)
-    med = {n: {k: statistics.median(row[k] for row in rows) for k in ("wall", *SPLIT)}
-           for n, rows in runs.items()}
-    one = med[a.end_to_end[0]]["wall"]
+    med = {key: {k: statistics.median(row[k] for row in rows) for k in ("wall", *SPLIT)}
+           for key, rows in runs.items()}
+    base = med[next(iter(med))]["wall"]
     search = f"--optimizer {a.optimizer}" if a.optimizer else "the default search"
     print(f"`run_graph.py attack --budget {a.budget}` ({a.driver}, {a.scenario}, {search}), "
-          f"prompt to exit, medians of {a.rounds} rounds [s]:")
-    print(f"{'workers':<9}{'wall':>7}" + "".join(f"{k:>24}" for k in SPLIT)
-          + f"{'episodes/h':>12}{'x one':>7}")
-    for n, m in med.items():
-        print(f"{n:<9}{m['wall']:>7.1f}" + "".join(f"{m[k]:>24.1f}" for k in SPLIT)
-              + f"{(a.budget + 1) / m['wall'] * 3600:>12.0f}{one / m['wall']:>7.2f}")
+          f"prompt to exit, medians of {a.rounds} rounds [s]; x first: against the first row:")
+    print(f"{'workers':<9}{'lead':<6}{'wall':>7}" + "".join(f"{k:>24}" for k in SPLIT)
+          + f"{'wait %':>8}{'episodes/h':>12}{'x first':>9}")
+    for (n, lead), m in med.items():
+        print(f"{n:<9}{lead:<6}{m['wall']:>7.1f}" + "".join(f"{m[k]:>24.1f}" for k in SPLIT)
+              + f"{100 * m['waiting for proposals'] / m['wall']:>8.1f}"
+              + f"{(a.budget + 1) / m['wall'] * 3600:>12.0f}{base / m['wall']:>9.2f}")
 
 
 def summarise(label: str, rows: list[dict], base: dict | None) -> dict:
@@ -232,6 +236,8 @@ def main() -> int:
                     help="time whole `attack` runs with these worker counts instead")
     ap.add_argument("--budget", type=int, default=30, help="attacks per --end-to-end campaign")
     ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--leads", type=int, nargs="+", default=[1], choices=(0, 1),
+                    help="proposal leads of the --end-to-end campaigns (attack --proposal-lead)")
     ap.add_argument("--optimizer", help="of the --end-to-end campaigns (default: attack's)")
     if sys.argv[1:2] == ["--timed-attack"]:             # the child of --end-to-end
         timed_attack(sys.argv[2:])

@@ -41,6 +41,11 @@ def add_arguments(a) -> None:
                         "1, in this process; with --ray: one per cluster CPU). The same seed "
                         "and the same number give the same proposals; a resume keeps the "
                         "number the campaign started with for their order")
+    a.add_argument("--proposal-lead", type=int, choices=(0, 1), default=1,
+                   help="proposals computed ahead of the workers: 1 (default) proposes attack "
+                        "i beside the episodes before it, from the results through i - N - 1, "
+                        "so no worker waits for the search; 0 waits for the results through "
+                        "i - N (a campaign folder keeps the lead it was started with)")
     a.add_argument("--ray", metavar="ADDRESS", default=None,
                    help="run the workers as Ray actors on the cluster at ADDRESS ('auto', or "
                         "host:port of a head started with `ray start --head`)")
@@ -89,8 +94,8 @@ def run(args) -> int:
         for name, pids in pool.pids.items():
             print(f"worker {name}: " + ", ".join(f"{k} pid {v}" for k, v in pids.items()),
                   file=sys.stderr, flush=True)
-        summary = Campaign(cfg, out, pool=pool, workers=args.workers or pool.size).run(
-            stop_on_success=args.stop_on_success)
+        summary = Campaign(cfg, out, pool=pool, workers=args.workers or pool.size,
+                           lead=args.proposal_lead).run(stop_on_success=args.stop_on_success)
     print(summary_table(summary))
     print("episodes by worker: " + ", ".join(f"{k or '?'} {v}"
                                              for k, v in summary["workers"].items()))

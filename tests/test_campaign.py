@@ -83,17 +83,10 @@ def test_summary_table_has_route_errors_and_the_rule():
     assert "route error" in text and "40.0%" in text and "success: not safe" in text
 
 
-def test_an_any_region_campaign_resumes_with_the_same_proposals(tmp_path, monkeypatch):
+def test_an_any_region_campaign_resumes_with_the_same_proposals(tmp_path, fast_bo):
     """Kill an --region any BO campaign after 3 attacks, run it again: the rows equal an
     uninterrupted run's, every region has its own baseline, the store keeps the pattern's
     parameters and the region apart."""
-    import adverse_ros.attack.config as config_mod
-    import botorch.fit
-    fast, fit = config_mod.make_strategy, botorch.fit.fit_gpytorch_mll
-    monkeypatch.setattr(config_mod, "make_strategy", lambda *a, **k: fast(
-        *a, **k, num_restarts=2, raw_samples=16, mc_samples=16))
-    monkeypatch.setattr(botorch.fit, "fit_gpytorch_mll",     # a short, still exact, fit
-                        lambda mll: fit(mll, optimizer_kwargs={"options": {"maxiter": 15}}))
     cfg = AttackConfig(scenario="intersection_right", region="any", optimizer="bo", warmup=2,
                        budget=4, seed=4)
 
@@ -178,17 +171,9 @@ def test_episodes_name_the_runner_that_ran_them_else_local_0(tmp_path):
 
 @pytest.mark.parametrize("optimizer", ["random", "halton", "bo", "tpe"])
 def test_a_larger_budget_continues_a_finished_campaign_as_if_started_with_it(
-        tmp_path, monkeypatch, optimizer):
+        tmp_path, fast_bo, optimizer):
     """Run 3, then the same config with budget 5 on the same folder: the 5 rows equal those
     of a campaign started with budget 5."""
-    import adverse_ros.attack.config as config_mod
-    import botorch.fit
-    if optimizer == "bo":
-        fast, fit = config_mod.make_strategy, botorch.fit.fit_gpytorch_mll
-        monkeypatch.setattr(config_mod, "make_strategy", lambda *a, **k: fast(
-            *a, **k, num_restarts=2, raw_samples=16, mc_samples=16))
-        monkeypatch.setattr(botorch.fit, "fit_gpytorch_mll",
-                            lambda mll: fit(mll, optimizer_kwargs={"options": {"maxiter": 15}}))
     cfg = AttackConfig(optimizer=optimizer, budget=3, warmup=2, seed=5)
 
     def rows(c):

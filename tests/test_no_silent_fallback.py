@@ -22,18 +22,6 @@ from cli import launcher
 from fake_episodes import FakeRunner
 
 
-@pytest.fixture
-def fast_bo(monkeypatch):
-    import botorch.fit
-
-    import adverse_ros.attack.config as config_mod
-    fast, fit = config_mod.make_strategy, botorch.fit.fit_gpytorch_mll
-    monkeypatch.setattr(config_mod, "make_strategy", lambda *a, **k: fast(
-        *a, **k, num_restarts=2, raw_samples=16, mc_samples=16))
-    monkeypatch.setattr(botorch.fit, "fit_gpytorch_mll",
-                        lambda mll: fit(mll, optimizer_kwargs={"options": {"maxiter": 15}}))
-
-
 def test_the_strategy_says_who_proposed():
     bo = BayesOpt(np.array([[0.0, 1.0], [0.0, 1.0]]), seed=1, warmup=2)
     bo.ask(1)
@@ -48,7 +36,8 @@ def test_every_attack_stores_its_proposer_and_a_failed_model_reads_fallback(
     cfg = AttackConfig(optimizer="bo", warmup=2, budget=4, seed=3)
     c = Campaign(cfg, tmp_path / "ok", FakeRunner())
     c.run(progress=False)
-    assert [r.proposer for r in c.store.attacks()] == ["warmup", "warmup", "bo", "bo"]
+    # proposed one ahead (lag 2), attack 2 knows one result: still a Sobol point
+    assert [r.proposer for r in c.store.attacks()] == ["warmup", "warmup", "warmup", "bo"]
 
     def broken(self, *a, **k):
         raise RuntimeError("cholesky failed")
@@ -57,13 +46,13 @@ def test_every_attack_stores_its_proposer_and_a_failed_model_reads_fallback(
         c = Campaign(cfg, tmp_path / "broken", FakeRunner())
         c.run(progress=False)
     recs = c.store.attacks()
-    assert [r.proposer for r in recs] == ["warmup", "warmup", "fallback", "fallback"]
+    assert [r.proposer for r in recs] == ["warmup", "warmup", "warmup", "fallback"]
 
 
 def test_the_study_counts_fallback_proposals_apart(tmp_path, fast_bo, monkeypatch):
     """The table row of an optimizer counts fallback and warm-up proposals by name."""
     cfg = AttackConfig(scenario="intersection_right", region="junction_turn", optimizer="bo",
-                       budget=3, warmup=1)
+                       budget=4, warmup=1)
     monkeypatch.setattr(BayesOpt, "_optimise",
                         lambda self, *a, **k: (_ for _ in ()).throw(RuntimeError("no fit")))
     with pytest.warns(RuntimeWarning):
@@ -73,9 +62,10 @@ def test_the_study_counts_fallback_proposals_apart(tmp_path, fast_bo, monkeypatc
         problem=False, left_out="", spec=SimpleNamespace(config=cfg),
         attacks=CampaignStore(tmp_path / "c" / "campaign.sqlite").attacks())
     row = optimizer_row("bo", [loaded])
-    # BO models from two told points on, so warm-up 1 still proposes two Sobol points first
+    # BO models from two told points on, and proposals are made one ahead (two told at
+    # attack 3), so warm-up 1 still proposes three Sobol points first
     assert (row["fallback_proposals"], row["warmup_proposals"],
-            row["unrecorded_proposals"]) == (1, 2, 0)
+            row["unrecorded_proposals"]) == (1, 3, 0)
 
 
 def test_a_lock_that_fails_for_another_reason_is_one_line(tmp_path, monkeypatch):

@@ -6,7 +6,6 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-import adverse_ros.attack.config as config_mod
 from adverse_ros import contract as ct
 from adverse_ros.recording.bags import read_episode
 from adverse_ros.attack.config import AttackConfig
@@ -18,18 +17,6 @@ from adverse_ros.attack.pool import (FAILED, INCOMPLETE, LOST, EpisodeJob, Inlin
                                      land_bag)
 from adverse_ros.attack.proposals import ProposalBook
 from fake_episodes import FRAMES, FakePool, FakeRunner, write_episode
-
-
-@pytest.fixture
-def fast_bo(monkeypatch):
-    """BO with few restarts and a short (still exact, still seeded) fit."""
-    import botorch.fit
-    fast, fit = config_mod.make_strategy, botorch.fit.fit_gpytorch_mll
-    monkeypatch.setattr(config_mod, "make_strategy", lambda *a, **k: fast(
-        *a, **k, **({"num_restarts": 2, "raw_samples": 16, "mc_samples": 16}
-                    if a[0] == "bo" else {})))
-    monkeypatch.setattr(botorch.fit, "fit_gpytorch_mll",
-                        lambda mll: fit(mll, optimizer_kwargs={"options": {"maxiter": 15}}))
 
 
 BO = AttackConfig(scenario="right_turn", optimizer="bo", warmup=2, budget=6, seed=3)
@@ -57,7 +44,7 @@ def test_proposals_depend_on_the_seed_and_n_not_on_the_finishing_order(tmp_path,
     run(cfg, tmp_path / "n1", FakePool(1))
     Campaign(cfg, tmp_path / "seq", FakeRunner()).run(progress=False)
     one = rows(tmp_path / "n1", cfg)
-    assert one == rows(tmp_path / "seq", cfg)       # N = 1 is the sequential search
+    assert one == rows(tmp_path / "seq", cfg)       # a pool of one is the in-process campaign
     assert one[:2] == two[:2]                        # the warm-up: the same Sobol rows
     assert one[3:] != two[3:]                        # then BO, conditioned on pending points
 
@@ -87,7 +74,7 @@ class KilledPool(FakePool):
 def test_a_killed_parallel_campaign_resumes_with_nothing_lost_or_duplicated(tmp_path, fast_bo):
     run(BO, tmp_path / "whole", FakePool(2, seed=1))
     with pytest.raises(KeyboardInterrupt):
-        run(BO, tmp_path / "cut", KilledPool(2, k=6, seed=0))    # baseline + 4 attacks stored
+        run(BO, tmp_path / "cut", KilledPool(2, k=6, seed=5))    # baseline + 4 attacks stored
     cut = [i for i, _, _ in rows(tmp_path / "cut")]
     assert cut == [0, 1, 2, 4]                         # out of order: a gap to fill
     summary, _ = run(BO, tmp_path / "cut", FakePool(2, seed=7))
@@ -169,6 +156,53 @@ def test_proposal_book_waits_for_the_results_it_uses():
     with pytest.raises(AdverseError, match=r"^proposal 3 is not ready \(results missing\)$"):
         book.propose(3)
     assert 3 not in book.x                           # a refused proposal leaves no point
+
+
+def test_proposals_are_made_ahead_of_the_workers_and_each_wait_is_stored(tmp_path, fast_bo):
+    """Lead 1 on 2 workers: proposal i reads the results through i - 3, and is computed before
+    a worker asks for it; every attack stores how long its worker waited."""
+    c = Campaign(BO, tmp_path / "a", pool=FakePool(2, seed=1))
+    c.run(progress=False)
+    assert (c.lead, c.book.lag) == (1, 3)
+    assert c.book.made_ahead == set(range(BO.budget))
+    assert all(r.wait_s is not None and r.wait_s >= 0 for r in c.store.attacks())
+    assert c.store.baseline().wait_s is None
+    c0 = Campaign(BO, tmp_path / "b", pool=FakePool(2, seed=1), lead=0)
+    c0.run(progress=False)
+    assert (c0.book.lag, c0.book.made_ahead) == (2, set())      # lead 0: made when asked
+    assert rows(tmp_path / "b") != rows(tmp_path / "a")          # the lead is part of the rule
+
+
+def test_a_campaign_begun_before_the_lead_resumes_without_one(tmp_path):
+    from adverse_ros.attack.store import CampaignStore
+    CampaignStore(tmp_path / "old" / "campaign.sqlite").keep("order_workers", 2)
+    assert Campaign(BO, tmp_path / "old", FakeRunner()).lead == 0
+    assert Campaign(BO, tmp_path / "new", FakeRunner()).lead == 1
+    assert Campaign(BO, tmp_path / "new", FakeRunner(), lead=0).lead == 1   # kept from its start
+
+
+def test_the_proposal_process_proposes_what_the_campaign_process_would(tmp_path):
+    """The spawned proposal process and a proposal made here agree to the bit, BO after its
+    warm-up with a point pending; a lost proposal process falls back to proposing here."""
+    from adverse_ros.attack.proposals import proposal_process
+    cfg = replace(BO, warmup=2)
+    lines = []
+    ahead, here = (ProposalBook(cfg.strategy, 2, proposal_process(), lines.append),
+                   ProposalBook(cfg.strategy, 2))
+    try:
+        rng = np.random.default_rng(0)
+        for i in range(4):
+            ahead.prefetch(i)
+            x, waited = ahead.take(i)
+            assert np.array_equal(x, here.propose(i)) and waited >= 0
+            ahead.y[i] = here.y[i] = float(rng.random())
+        assert ahead.made_ahead == {0, 1, 2, 3} and ahead.proposer[3] == "bo"
+        ahead.executor.shutdown(wait=True)              # as if the process had gone
+        ahead.prefetch(4)
+        assert np.array_equal(ahead.take(4)[0], here.propose(4))
+        assert 4 not in ahead.made_ahead and "proposal process stopped" in lines[0]
+    finally:
+        ahead.close()
 
 
 def test_completeness_names_each_short_topic(tmp_path):

@@ -13,7 +13,6 @@ apart; resume rebuilds the search vector.
 from __future__ import annotations
 
 import sys
-import time
 from collections import deque
 from dataclasses import asdict, replace
 from pathlib import Path
@@ -32,7 +31,7 @@ from .config import HIJACK_COMMANDS, AttackConfig, stored_defaults
 from .objectives import evaluate, needs_target
 from .pool import (FAILED, INCOMPLETE, LOST, MAX_TRIES, OK, EpisodeJob, EpisodePool, InlinePool,
                    Outcome, land_bag)
-from .proposals import ProposalBook
+from .proposals import PROPOSAL_LEAD, ProposalBook, proposal_process
 from .store import CampaignStore
 from .success import check_baseline, succeeded, success_rule
 
@@ -50,12 +49,14 @@ class EpisodeRunner(Protocol):
 class Campaign:
     """One campaign in one output folder, its episodes run on a pool of workers (see
     parallel.py; a single ``runner`` is a pool of one in this process). ``run()`` is
-    resumable. workers: the N of the order rule (default: the pool's size), kept from the
-    campaign's first run so a resume proposes the same; log: one line per re-run episode
-    (default: stderr, above the progress bar)."""
+    resumable. workers: the N of the order rule (default: the pool's size) and lead: the
+    proposals made ahead of them (proposals.py), both kept from the campaign's first run so a
+    resume proposes the same; log: one line per re-run episode (default: stderr, above the
+    progress bar)."""
 
     def __init__(self, cfg: AttackConfig, out_dir: str | Path, runner: EpisodeRunner | None = None,
-                 *, pool: EpisodePool | None = None, workers: int | None = None, log=None):
+                 *, pool: EpisodePool | None = None, workers: int | None = None,
+                 lead: int = PROPOSAL_LEAD, log=None):
         if (runner is None) == (pool is None):
             raise ConfigError("a campaign takes an episode runner or a pool of workers, not both")
         self.cfg, self.runner = cfg, runner
@@ -70,6 +71,9 @@ class Campaign:
         # be the behaviour from before it existed, and a default never changes.
         self.store.ensure_config(asdict(cfg), defaults=stored_defaults())
         self.asked_workers = workers or self.pool.size
+        # a campaign begun before proposals were made ahead ran without a lead
+        begun = self.store.kept("order_workers") is not None
+        self.lead = self.store.keep("proposal_lead", 0 if begun else lead)
         self.workers = self.store.keep("order_workers", self.asked_workers)
         self.space = cfg.search_space()
         self._refs: dict[tuple[str, str], RunTrace] = {}
@@ -93,12 +97,12 @@ class Campaign:
 
     # -- one episode: a job out, an outcome back, a row stored
     def _job(self, role: str, name: str, pattern: Pattern, region: str, override: int = 0,
-             vector=None, index=None, propose_s=None, proposer=None) -> EpisodeJob:
+             vector=None, index=None, propose_s=None, proposer=None, wait_s=None) -> EpisodeJob:
         meta = {**asdict(self.cfg), "region": region, "role": role, "pattern": pattern.to_dict(),
                 "command_override": override}
         return EpisodeJob(name, role, pattern.to_dict(), region, override, meta, index,
                           () if vector is None else tuple(map(float, vector)), propose_s,
-                          proposer)
+                          proposer, wait_s)
 
     def _bag(self, job: EpisodeJob) -> Path:
         return self.out / "bags" / f"{job.name}.mcap"
@@ -160,7 +164,7 @@ class Campaign:
             exit_arm=s.get("exit_arm", ""), route_exit_arm=s.get("route_exit_arm", ""),
             succeeded=met, worker=out.worker, route_completion=s.get("route_completion"),
             driving_score=s.get("driving_score"), propose_s=job.propose_s,
-            proposer=job.proposer)
+            proposer=job.proposer, wait_s=job.wait_s)
         return record, trace
 
     def _drain(self, next_job, on_stored=lambda job, record: None) -> None:
@@ -214,16 +218,21 @@ class Campaign:
         return lambda: self.cfg.strategy(rounds=self._rounds)
 
     def _book(self) -> ProposalBook:
-        """The proposals so far: every stored attack's vector and objective by index."""
+        """The proposals so far: every stored attack's vector and objective by index. A
+        strategy that looks at values proposes ahead in a proposal process, but the gradient
+        one, whose rounds read this campaign's store."""
         cfg = self.cfg
         make = self._make_strategy()
-        lag = self.workers if make().USES_VALUES else None
-        if lag is not None and lag != self.asked_workers:
-            self.log(f"{self.out}: proposing in the order of the {lag} workers the campaign "
-                     f"started with, not {self.asked_workers}, so the proposals are the same"
-                     + (f"; at most {lag} attack episodes run at once"
-                        if self.asked_workers > lag else ""))
-        book = ProposalBook(make, lag)
+        kind = type(make())
+        lag = self.workers + self.lead if kind.USES_VALUES else None
+        if lag is not None and self.workers != self.asked_workers:
+            self.log(f"{self.out}: proposing in the order of the {self.workers} workers the "
+                     f"campaign started with, not {self.asked_workers}, so the proposals are the "
+                     f"same" + (f"; at most {lag} attack episodes run at once"
+                                if self.asked_workers > lag else ""))
+        ahead = lag is not None and self.lead > 0 and cfg.optimizer != "gradient"
+        book = ProposalBook(make, lag, proposal_process(kind.IMPORTS) if ahead else None,
+                            self.log)
         for r in self.store.attacks():
             extra = [cfg.regions.index(r.region)] if cfg.region == ANY else []
             book.x[r.index] = np.array([*r.parameters, *extra], dtype=float)
@@ -236,9 +245,19 @@ class Campaign:
         summary, with the campaign's success rule and the episodes each worker ran."""
         cfg = self.cfg
         self.store.reconcile(self.out / "bags")
-        self._references()                    # references first, as an uninterrupted run
-        book = self._book()
+        book = self.book = self._book()
         todo = deque(i for i in range(cfg.budget) if i not in book.y)
+        try:
+            if todo:
+                book.prefetch(todo[0])        # beside the references
+            self._references()                # references first, as an uninterrupted run
+            return self._attacks(book, todo, progress, stop_on_success)
+        finally:
+            book.close()
+
+    def _attacks(self, book: ProposalBook, todo: deque, progress: bool,
+                 stop_on_success: bool) -> dict:
+        cfg = self.cfg
         summary = self.store.summary()
         bar = tqdm(total=cfg.budget, initial=self.store.n_attacks, unit="ep", disable=not progress,
                    desc=f"{cfg.optimizer} {cfg.objective}", dynamic_ncols=True)
@@ -248,15 +267,17 @@ class Campaign:
             if stop[0] or not todo or not book.ready(todo[0]):
                 return None
             i = todo.popleft()
-            t0 = time.process_time()        # this process's CPU: the search, not the episodes
-            x = book.propose(i)
-            spent = time.process_time() - t0
+            x, waited = book.take(i)
+            if todo:
+                book.prefetch(todo[0])
             pattern, region = self.proposal(x)
-            return self._job("attack", f"attack_{i:04d}", pattern, region, 0, x, i, spent,
-                             book.proposer[i])
+            return self._job("attack", f"attack_{i:04d}", pattern, region, 0, x, i,
+                             book.cpu_s[i], book.proposer[i], waited)
 
         def stored(job: EpisodeJob, record) -> None:
             book.y[job.index] = np.nan if record.objective is None else record.objective
+            if todo:
+                book.prefetch(todo[0])
             summary.update(self.store.summary())
             bar.update()
             bar.set_postfix(best=f"{summary['best_objective']:.3f}", successes=summary["successes"],

@@ -46,6 +46,7 @@ class EpisodeJob:
     vector: tuple[float, ...] = ()     # the full search vector of an attack
     propose_s: float | None = None     # [s] CPU the search took to propose it
     proposer: str | None = None        # who proposed it (bo, or its warmup / fallback)
+    wait_s: float | None = None        # [s] the worker waited for its proposal
 
 
 @dataclass(frozen=True)

@@ -62,13 +62,15 @@ CREATE TABLE IF NOT EXISTS episodes (
     route_completion REAL,
     driving_score REAL,
     propose_s REAL,
-    proposer TEXT
+    proposer TEXT,
+    wait_s REAL
 );
 """
 # Columns added after the first release: (name, SQL type), added to older stores on open.
 _ADDED = (("region", "TEXT"), ("exit_arm", "TEXT"), ("route_exit_arm", "TEXT"),
           ("succeeded", "INTEGER"), ("worker", "TEXT"), ("route_completion", "REAL"),
-          ("driving_score", "REAL"), ("propose_s", "REAL"), ("proposer", "TEXT"))
+          ("driving_score", "REAL"), ("propose_s", "REAL"), ("proposer", "TEXT"),
+          ("wait_s", "REAL"))
 _COLUMNS = ("id", "index", "role", "parameters", "pattern", "objective", "infraction_class",
             "termination", "frames", "max_opposite_lane", "max_offroad",
             "collision_intensity", "bag_path", "wall_s", "created_at",
@@ -118,6 +120,7 @@ class EpisodeRecord:
     propose_s: float | None = None         # [s] CPU the search took to propose this attack
     proposer: str | None = None            # who proposed it: the strategy, or bo's
                                            # warmup / fallback Sobol points (None: older)
+    wait_s: float | None = None            # [s] its worker waited for the proposal
 
     @property
     def success(self) -> bool:
@@ -214,6 +217,12 @@ class CampaignStore:
             self._conn.execute("UPDATE campaign SET value = ? WHERE key = 'budget'",
                                (_dumps(int(budget)),))
 
+    def kept(self, key: str, default: Any = None) -> Any:
+        """The value kept under ``key`` (``default`` when there is none); stores nothing."""
+        with self._lock:
+            row = self._conn.execute("SELECT value FROM kept WHERE key = ?", (key,)).fetchone()
+        return default if row is None else json.loads(row[0])
+
     def keep(self, key: str, value: Any) -> Any:
         """The value kept under ``key``, storing ``value`` first when there is none: a fact of
         the campaign's first run that later runs follow rather than match (not config)."""
@@ -237,11 +246,13 @@ class CampaignStore:
                     route_completion: float | None = None,
                     driving_score: float | None = None,
                     propose_s: float | None = None,
-                    proposer: str | None = None) -> EpisodeRecord:
+                    proposer: str | None = None,
+                    wait_s: float | None = None) -> EpisodeRecord:
         """Insert one finished episode in one transaction. Attacks need a unique ``index``.
         succeeded: whether the attack met the campaign's rule (None: not safe = success);
         worker: who ran it; route_completion, driving_score: CARLA's, in %; propose_s: the
-        search's time to propose it; proposer: who proposed it (SearchStrategy.proposer)."""
+        search's CPU to propose it; proposer: who proposed it (SearchStrategy.proposer);
+        wait_s: how long its worker waited for the proposal."""
         if role not in ROLES:
             raise ConfigError(f"role must be one of {', '.join(ROLES)}, not {role!r}")
         if role == "attack":
@@ -261,7 +272,8 @@ class CampaignStore:
                opt(max_offroad), opt(collision_intensity), self._rel(bag_path), opt(wall_s),
                datetime.now(timezone.utc).isoformat(timespec="milliseconds"), region, exit_arm,
                route_exit_arm, None if succeeded is None else int(bool(succeeded)), worker,
-               opt(route_completion), opt(driving_score), opt(propose_s), proposer)
+               opt(route_completion), opt(driving_score), opt(propose_s), proposer,
+               opt(wait_s))
         with self._lock:
             try:
                 with self._conn:

@@ -53,6 +53,8 @@ class SearchStrategy(ABC):
     # False: proposals depend on how many points were told, never on their values (random,
     # grid), so pending points simply count as told and parallel proposals need no waiting.
     USES_VALUES: ClassVar[bool] = True
+    # Modules its proposals import on first use; a proposal process imports them at start.
+    IMPORTS: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, bounds: np.ndarray, seed: int = 0, categorical: Sequence[int] = (),
                  periodic: Sequence[int] = ()) -> None:

@@ -109,6 +109,8 @@ class BayesOpt(SearchStrategy):
 
     name = "bo"
     OPTIONS = ("warmup", "num_restarts", "raw_samples", "mc_samples", "wrap")
+    IMPORTS = ("botorch.fit", "botorch.models", "botorch.acquisition.logei", "botorch.optim",
+               "gpytorch.mlls")
 
     def __init__(self, bounds: np.ndarray, seed: int = 0, warmup: int = 5,
                  num_restarts: int = 10, raw_samples: int = 256, mc_samples: int = 256,
