@@ -1,15 +1,18 @@
-"""The paper's setting against ours on the same cells: BO on town02's three lane-follow
-scenarios (cil_corners, two_lines, abs_steer_diff, 100 attacks, 40 random first), per seed.
+"""The paper's setting against ours on the same cells: BO on the three lane-follow
+scenarios (two_lines, abs_steer_diff, 100 attacks, 40 random first), per seed, in each town
+and driver that has campaigns: town02 with cil_corners, CARLA's Town01 with cil_carla.
 
-ours:  centred lines, the in-view window (the Fig. 6 lane study, docs/study/fig6_lane/)
+ours:  centred lines, the in-view window (town02: the Fig. 6 lane study,
+       docs/study/fig6_lane/; elsewhere campaigns under --runs made with `--geometry
+       centred --objective-window in_view`)
 paper: AdverseDrive's geometry and its first-80 % window (campaigns under --runs, made
        with `run_graph.py attack ... --geometry adversedrive --objective-window first80`)
 lines only: AdverseDrive's geometry with the in-view window (the same, --objective-window
        in_view), where such campaigns exist
 
-Prints, per scenario and setting, each seed's successes (attacks not safe), distinct
-successful canvases and first success, the pooled % not safe with its Wilson interval, and
-the paper's Table III number; draws the same as a figure (--figure).
+Prints, per cell (town, driver), scenario and setting, each seed's successes (attacks not
+safe), distinct successful canvases and first success, the pooled % not safe with its Wilson
+interval, and the paper's Table III number; draws the same as a figure (--figure).
 
     .venv/bin/python bench/paper_setting.py --runs runs/paper_setting --figure docs/paper_setting.png
 """
@@ -32,6 +35,13 @@ SCENARIOS = ("right_turn", "left_turn", "straight")
 FIG6_LANE = REPO / "docs" / "study" / "fig6_lane" / "fig6_lane.csv"
 
 
+OURS, LINES, PAPER = ("ours (centred, in_view)", "lines only (adversedrive, in_view)",
+                      "paper's (adversedrive, first80)")
+SETTINGS = {OURS: ("centred", "in_view"), LINES: ("adversedrive", "in_view"),
+            PAPER: ("adversedrive", "first80")}
+FIG6_CELL = ("town02", "cil_corners")
+
+
 def ours() -> dict[str, dict[int, dict]]:
     """scenario -> seed -> counts, from the Fig. 6 lane study's BO runs."""
     out: dict[str, dict[int, dict]] = {}
@@ -49,18 +59,22 @@ def ours() -> dict[str, dict[int, dict]]:
     return out
 
 
-def campaigns(runs: Path, geometry: str, window: str) -> dict[str, dict[int, dict]]:
-    """scenario -> seed -> counts, from the complete campaigns under ``runs`` made with
-    that geometry and objective window."""
-    out: dict[str, dict[int, dict]] = {}
+def campaigns(runs: Path) -> dict[tuple[str, str], dict[str, dict[str, dict[int, dict]]]]:
+    """(town, driver) -> setting -> scenario -> seed -> counts, from the complete campaigns
+    under ``runs`` (the town02 cell's own setting from the Fig. 6 lane study)."""
+    out: dict = {FIG6_CELL: {OURS: ours()}} if FIG6_LANE.is_file() else {}
+    named = {v: k for k, v in SETTINGS.items()}
     for db in sorted(runs.rglob("campaign.sqlite")):
         with CampaignStore(db) as store:
             cfg, attacks = store.config(), store.attacks()
-        if (cfg.get("geometry"), cfg.get("objective_window")) != (geometry, window) \
-                or len(attacks) < cfg["budget"]:          # another setting, or still running
+        setting = named.get((cfg.get("geometry"), cfg.get("objective_window")))
+        cell = (cfg["town"], cfg["driver"])
+        if setting is None or len(attacks) < cfg["budget"] or \
+                (cell == FIG6_CELL and setting == OURS):  # still running, or the study's
             continue
         first = next((i + 1 for i, r in enumerate(attacks) if r.success), None)
-        out.setdefault(cfg["scenario"], {})[int(cfg["seed"])] = {
+        out.setdefault(cell, {}).setdefault(setting, {}).setdefault(
+            cfg["scenario"], {})[int(cfg["seed"])] = {
             "n": len(attacks), "k": sum(r.success for r in attacks),
             "distinct": int(unique_successes(attacks)[-1]) if attacks else 0, "first": first}
     return out
@@ -71,12 +85,13 @@ def pooled(runs: dict[int, dict]) -> tuple[int, int]:
 
 
 def report(data: dict[str, dict[str, dict[int, dict]]]) -> list[str]:
+    """One cell's table: a row per scenario and setting."""
     lines = [f"{'scenario':<12} {'setting':<35} {'seeds':<6} {'successes per seed':<21} "
              f"{'distinct per seed':<19} {'first success':<15} pooled % not safe [95 %]"
              f"   paper % not safe"]
     for sc in SCENARIOS:
         paper = 100.0 - PAPER_TABLE3_SAFE["abs_steer_diff"][sc]
-        for name, runs in data.items():
+        for name, runs in ((n, data[n]) for n in SETTINGS if n in data):
             r = runs.get(sc, {})
             if not r:
                 continue
@@ -94,9 +109,10 @@ def report(data: dict[str, dict[str, dict[int, dict]]]) -> list[str]:
 
 
 def verdicts(data) -> list[str]:
-    """"The paper's setting beats ours" per scenario, over seeds (study/verdicts.py: a
-    run-level bootstrap, Holm over the scenarios compared, 10 successes in 3 runs)."""
-    a_name, b_name = "paper's (adversedrive, first80)", "ours (centred, in_view)"
+    """"The paper's setting beats ours" per scenario of one cell, over seeds
+    (study/verdicts.py: a run-level bootstrap, Holm over the scenarios compared, 10 successes
+    in 3 runs)."""
+    a_name, b_name = PAPER, OURS
     if a_name not in data or b_name not in data:
         return []
     pairs = [(sc, compare([(r["k"], r["n"]) for r in data[a_name][sc].values()],
@@ -109,13 +125,30 @@ def verdicts(data) -> list[str]:
     return lines
 
 
-def figure(data, out: Path) -> None:
+def figure(cells, out: Path) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7.5, 4.4))
-    names = list(data)
+    fig, axes = plt.subplots(1, len(cells), figsize=(7.5 * len(cells), 4.6), squeeze=False)
+    for ax, ((town, driver), data) in zip(axes[0], cells.items()):
+        panel(ax, data, f"{town}, {driver}")
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    for ax in axes[0][1:]:                       # one legend for every setting shown
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    fig.legend(handles, labels, fontsize=8, loc="lower center", ncol=4)
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def panel(ax, data, cell: str) -> None:
+    """One cell's bars: each setting pooled with its interval, each seed a dot, the paper."""
+    names = [n for n in SETTINGS if n in data]
     width = 0.8 / (len(names) + 1)
     for j, name in enumerate(names):
         for i, sc in enumerate(SCENARIOS):
@@ -125,8 +158,8 @@ def figure(data, out: Path) -> None:
             k, n = pooled(r)
             lo, hi = wilson_interval(k, n)
             p = 100 * k / n
-            ax.bar(i + (j - len(names) / 2) * width, p, width, color=f"C{j}",
-                   label=name if i == 0 else None)
+            ax.bar(i + (j - len(names) / 2) * width, p, width,
+                   color=f"C{list(SETTINGS).index(name)}", label=name)
             ax.errorbar(i + (j - len(names) / 2) * width, p, [[max(0.0, p - 100 * lo)], [max(0.0, 100 * hi - p)]], color="k",
                         capsize=3, lw=1)
             for s, run in sorted(r.items()):         # each seed's own rate
@@ -134,19 +167,14 @@ def figure(data, out: Path) -> None:
                         color="k", alpha=0.6)
     for i, sc in enumerate(SCENARIOS):
         paper = 100.0 - PAPER_TABLE3_SAFE["abs_steer_diff"][sc]
-        ax.bar(i + len(names) / 2 * width, paper, width, color="0.75", label="paper (Table III, 600 BO runs)"
-               if i == 0 else None)
+        ax.bar(i + len(names) / 2 * width, paper, width, color="0.75",
+               label="paper (Table III, 600 BO runs)")
     ax.set_xticks(range(len(SCENARIOS)), [s.replace("_", " ") for s in SCENARIOS])
     ax.set_ylabel("% of BO attacks not safe")
     ax.set_ylim(0, 105)
-    ax.set_title("town02, cil_corners, two_lines, abs_steer_diff, BO 100 (40 random first);\n"
+    ax.set_title(f"{cell}, two_lines, abs_steer_diff, BO 100 (40 random first);\n"
                  "bars: pooled with 95 % Wilson interval, dots: one seed each", fontsize=9)
-    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2)
     ax.grid(axis="y", alpha=0.3)
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
 
 
 def main(argv=None) -> int:
@@ -154,13 +182,12 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=Path, default=REPO / "runs" / "paper_setting")
     ap.add_argument("--figure", type=Path, default=None)
     a = ap.parse_args(argv)
-    data = {"ours (centred, in_view)": ours(),
-            "lines only (adversedrive, in_view)": campaigns(a.runs, "adversedrive", "in_view"),
-            "paper's (adversedrive, first80)": campaigns(a.runs, "adversedrive", "first80")}
-    data = {k: v for k, v in data.items() if v}
-    print("\n".join(report(data) + verdicts(data)))
+    cells = campaigns(a.runs)
+    for (town, driver), data in cells.items():
+        print(f"== {town}, {driver}")
+        print("\n".join(report(data) + verdicts(data)))
     if a.figure:
-        figure(data, a.figure)
+        figure(cells, a.figure)
         print(f"wrote {a.figure}")
     return 0
 
