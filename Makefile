@@ -15,6 +15,7 @@
 #   make run       one closed-loop run of the graph (RUN_ARGS)
 #   make train     train the driver networks
 #   make train-corners  the corner-trained CIL and PilotNet (town_a + town01 demonstrations)
+#   make train-carla  the CIL the paper's way: town_a + CARLA's Town01 demonstrations, from cil
 #   make train-rl  train the RL driver (demos, cloning, PPO; <= 60 min, resumable: RL_ARGS)
 #   make train-rl-reward  the RL driver from reward alone (A2C; resumable: RL_REWARD_ARGS)
 #   make bench     every bench/*.py in turn
@@ -52,7 +53,7 @@ SUDO           := $(if $(filter 0,$(shell id -u)),,sudo)
 # Inputs of the adverse_msgs build (its persistent build dir excluded).
 MSGS_SRCS := $(shell find msgs_py -path msgs_py/build -prune -o -type f -print 2>/dev/null)
 
-.PHONY: install chromium npm test run train train-corners train-rl train-rl-reward bench clean
+.PHONY: install chromium npm test run train train-corners train-carla train-rl train-rl-reward bench clean
 
 install: $(STAMP_MSGS) $(STAMP_TF2)
 
@@ -106,6 +107,14 @@ train: install
 # The corner-trained drivers (--driver cil_corners; PilotNet beside it): town_a and town01.
 train-corners: install
 	$(TRAIN) --towns town_a,town01 --data data/demos_corners --suffix _corners
+
+# CARLA's Town01 from its OpenDRIVE file with town_a (town02 held out), Codevilla noise; the
+# CIL continues from weights/cil.pt for 35 min on 2 threads.
+train-carla: install
+	$(PY) -m adverse_ros.learning.demonstrations --out data/demos_carla --towns town_a,carla_town01
+	$(PY) -m adverse_ros.learning.training --model cil --shards data/demos_carla \
+	  --out weights/cil_carla.pt --epochs 40 --max-minutes 35 --threads 2 --init weights/cil.pt \
+	  --out-dir docs/training/carla
 
 train-rl: install
 	nice -n 10 $(PY) -m adverse_ros.learning.rl $(RL_ARGS)

@@ -12,6 +12,7 @@ VARIANTS = {
     "cil_defended": ("cil", "cil_defended.pt"),    # fine-tuned on painted lines (learning/defence.py)
     "cil_corners": ("cil", "cil_corners.pt"),      # trained in town_a and town01 (CARLA's corners)
     "pilotnet_corners": ("pilotnet", "pilotnet_corners.pt"),   # the same data
+    "cil_carla": ("cil", "cil_carla.pt"),          # the paper's way: town_a and CARLA's Town01
 }
 BUILTIN = ("expert", "cil", "pilotnet", "bc_small", "rl", *VARIANTS)
 # Every built-in driver with weights: name -> (architecture, file in weights/).
