@@ -11,13 +11,18 @@ frames.
 With --end-to-end N..., instead: a user's whole campaign, `run_graph.py attack --budget B
 --workers N` from the shell prompt to its exit (start-up, the baseline, B attacks, the
 report), for each N in turn, --rounds times interleaved; each run also says where its time
-went (workers' start-up, the search's proposals, the rest of the campaign loop, the
-pictures and the report after it), timed inside the command by wrapping those calls.
+went (workers' start-up, the time spent waiting for the search's proposals, the rest of
+the campaign loop, the pictures and the report after it), timed inside the command by
+wrapping those calls.
+
+With --per-attack, instead: what a user waits for per attack, (`attack --budget 9` minus
+`attack --budget 1`) / 8 from the prompt, against the same 8 patterns run in-process.
 
 Usage: python bench/campaign_path.py [--driver cil] [--scenario right_turn] [--episodes 8]
        [--startup 1 2]
        python bench/campaign_path.py --end-to-end 1 2 [--leads 0 1] [--budget 30] [--rounds 2]
        [--optimizer random]
+       python bench/campaign_path.py --per-attack [--rounds 2] [--optimizer random]
 """
 from __future__ import annotations
 
@@ -209,6 +214,45 @@ def end_to_end(a) -> None:
               + f"{(a.budget + 1) / m['wall'] * 3600:>12.0f}{base / m['wall']:>9.2f}")
 
 
+def per_attack(a) -> None:
+    """What a user waits for per attack: (wall of `attack --budget 9` - wall of `--budget 1`)
+    / 8, both from the prompt, one worker, against the same 8 patterns (the budget-9
+    campaign's attacks 1..8) run in-process after a warm-up episode; --rounds interleaved."""
+    from adverse_ros.attack.store import CampaignStore
+    from adverse_ros.patterns.families import Pattern
+
+    cfg = AttackConfig(scenario=a.scenario, driver=a.driver, optimizer="random", budget=9)
+    local = InProcess(cfg)
+    rows = []
+    for r in range(a.rounds):
+        walls = {}
+        for budget in (1, 9):
+            out = Path(tempfile.mkdtemp(prefix=f"bench_per_attack_{budget}_")) / "campaign"
+            argv = ["attack", "--driver", a.driver, "--scenario", a.scenario, "--budget",
+                    str(budget), "--out", str(out)] + (
+                        ["--optimizer", a.optimizer] if a.optimizer else [])
+            t = time.perf_counter()
+            subprocess.run([sys.executable, str(Path(__file__).parents[1] / "run_graph.py"),
+                            *argv], check=True, capture_output=True, text=True)
+            walls[budget] = time.perf_counter() - t
+        with CampaignStore(out / "campaign.sqlite") as store:
+            patterns = [Pattern.from_dict(x.pattern) for x in store.attacks()]
+        local.run(patterns[0])                                   # warm-up, untimed
+        inproc = [local.run(p)["round_trip_s"] for p in patterns[1:]]
+        rows.append({"campaign": (walls[9] - walls[1]) / 8, "in-process": statistics.mean(inproc),
+                     "wall 1": walls[1], "wall 9": walls[9]})
+        x = rows[-1]
+        print(f"round {r}: budget 1 {x['wall 1']:.1f} s, budget 9 {x['wall 9']:.1f} s -> "
+              f"{x['campaign']:.2f} s an attack; in-process {x['in-process']:.2f} s an episode "
+              f"({x['campaign'] / x['in-process']:.2f}x)", flush=True)
+    local.world.close()
+    med = {k: statistics.median(x[k] for x in rows) for k in rows[0]}
+    search = f"--optimizer {a.optimizer}" if a.optimizer else "the default search"
+    print(f"per attack ({a.driver}, {a.scenario}, {search}, 1 worker), medians of {a.rounds} "
+          f"rounds: campaign {med['campaign']:.2f} s, in-process {med['in-process']:.2f} s: "
+          f"{med['campaign'] / med['in-process']:.2f}x")
+
+
 def summarise(label: str, rows: list[dict], base: dict | None) -> dict:
     frames = sum(r["frames"] for r in rows)
     ms = lambda s: 1000.0 * s / frames  # noqa: E731
@@ -239,10 +283,16 @@ def main() -> int:
     ap.add_argument("--leads", type=int, nargs="+", default=[1], choices=(0, 1),
                     help="proposal leads of the --end-to-end campaigns (attack --proposal-lead)")
     ap.add_argument("--optimizer", help="of the --end-to-end campaigns (default: attack's)")
+    ap.add_argument("--per-attack", action="store_true",
+                    help="time what a user waits per attack against in-process instead")
     if sys.argv[1:2] == ["--timed-attack"]:             # the child of --end-to-end
         timed_attack(sys.argv[2:])
         return 0
     a = ap.parse_args()
+    if a.per_attack:
+        per_attack(a)
+        print(f"load average (1 min) at end {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+        return 0
     if a.end_to_end:
         end_to_end(a)
         print(f"load average (1 min) at end {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
