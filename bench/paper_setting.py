@@ -130,17 +130,15 @@ def figure(cells, out: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(cells), figsize=(7.5 * len(cells), 4.6), squeeze=False)
-    for ax, ((town, driver), data) in zip(axes[0], cells.items()):
+    fig, axes = plt.subplots(len(cells), 1, figsize=(8.0, 3.4 * len(cells)), squeeze=False)
+    for ax, ((town, driver), data) in zip(axes[:, 0], cells.items()):
         panel(ax, data, f"{town}, {driver}")
-    handles, labels = axes[0][0].get_legend_handles_labels()
-    for ax in axes[0][1:]:                       # one legend for every setting shown
+    legend: dict = {}                            # one entry per setting shown, in any panel
+    for ax in axes[:, 0]:
         for h, lab in zip(*ax.get_legend_handles_labels()):
-            if lab not in labels:
-                handles.append(h)
-                labels.append(lab)
-    fig.legend(handles, labels, fontsize=8, loc="lower center", ncol=4)
-    fig.tight_layout(rect=(0, 0.08, 1, 1))
+            legend.setdefault(lab, h)
+    fig.legend(list(legend.values()), list(legend), fontsize=8, loc="lower center", ncol=2)
+    fig.tight_layout(rect=(0, 0.05 + 0.02 * (len(legend) // 2), 1, 1))
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
     plt.close(fig)
