@@ -12,12 +12,14 @@ peak's rotations to 86 / 94 deg, where the wrap should not matter (a control; wi
 default decoy its rotations are about as far from the peak's as in ``wrap``).
 
 Per variant and seed: one BO run of --budget episodes with the campaign's defaults (warmup
-5, num_restarts 10, raw_samples 256, mc_samples 256); the same seeds for both variants, so
-their Sobol warm-ups are identical. Prints episodes-to-threshold (median, range, successes)
+5, num_restarts 10, raw_samples 256, mc_samples 256) and the variant's options (VARIANTS:
+``--variants fewer cheap`` asks less of the acquisition); the same seeds for every variant,
+so their Sobol warm-ups are identical. Prints episodes-to-threshold (median, range, successes)
 and the best value after N episodes.
 
 Usage: python bench/bo_periodic.py [--seeds 10] [--budget 30] [--threshold 0.5]
        [--case wrap|mid] [--decoy 45 135] [--decoy-height 0.4] [--threads 1]
+       [--variants plain periodic fewer cheap]
 """
 from __future__ import annotations
 
@@ -54,10 +56,17 @@ def objective(x: np.ndarray, case: str, decoy=(45.0, 135.0), decoy_height=0.4) -
                    for c, h, s in ((PEAKS[case], 1.0, 1.0), (dec, decoy_height, 2.5))], axis=0)
 
 
-def run(seed: int, periodic: bool, budget: int, case: str, decoy,
+# BO variants by name: BayesOpt options over the campaign's defaults (num_restarts 10,
+# raw_samples 256, mc_samples 256); "cheap" and "fewer" ask less of the acquisition.
+VARIANTS = {"plain": {}, "periodic": {"wrap": True},
+            "fewer": {"num_restarts": 4, "raw_samples": 128},
+            "cheap": {"num_restarts": 2, "raw_samples": 64, "mc_samples": 64}}
+
+
+def run(seed: int, options: dict, budget: int, case: str, decoy,
         decoy_height) -> tuple[np.ndarray, np.ndarray]:
     """(points (budget, 4), objective values (budget,)) of the episodes, in order."""
-    s = BayesOpt(BOUNDS, seed=seed, periodic=PERIODIC["two_lines"], wrap=periodic)
+    s = BayesOpt(BOUNDS, seed=seed, periodic=PERIODIC["two_lines"], **options)
     for _ in range(budget):
         x = s.ask()
         s.tell(x, objective(x, case, decoy, decoy_height))
@@ -102,6 +111,8 @@ def main() -> None:
                     metavar=("ROT1", "ROT2"), help="the decoy's rotations, deg")
     ap.add_argument("--decoy-height", type=float, default=0.4)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--variants", nargs="+", choices=sorted(VARIANTS),
+                    default=["plain", "periodic"], help="BO variants compared (VARIANTS)")
     a = ap.parse_args()
     import torch
 
@@ -112,12 +123,13 @@ def main() -> None:
           f"budget {a.budget}, seeds 0..{a.seeds - 1}, periodic dims "
           f"{PERIODIC['two_lines']} of {SPACE.names}", flush=True)
     at = sorted({n for n in (10, 20, a.budget) if n <= a.budget})
-    for label, periodic in (("plain", False), ("periodic", True)):
-        t0 = time.perf_counter()
-        runs = [run(s, periodic, a.budget, a.case, a.decoy, a.decoy_height)
+    for label in a.variants:
+        t0, cpu0 = time.perf_counter(), time.process_time()
+        runs = [run(s, VARIANTS[label], a.budget, a.case, a.decoy, a.decoy_height)
                 for s in range(a.seeds)]
         print(summary(label, runs, a.threshold, at), flush=True)
-        print(f"{'':9s} {time.perf_counter() - t0:.0f} s wall", flush=True)
+        print(f"{'':9s} {time.perf_counter() - t0:.0f} s wall, "
+              f"{time.process_time() - cpu0:.0f} s CPU", flush=True)
 
 
 if __name__ == "__main__":
