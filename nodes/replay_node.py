@@ -129,17 +129,27 @@ class ReplayNode(Node):
                 out[t] = seen - pub.get_subscription_count()
         return out
 
-    def peers(self) -> int:
-        """Other nodes seen on the domain."""
-        return sum((n, ns) != (self.get_name(), self.get_namespace())
-                   for n, ns in self.get_node_names_and_namespaces())
+    def peers(self) -> tuple[int, int]:
+        """(other nodes seen on the domain, how many of them show no endpoint yet). A node's
+        name can arrive before its endpoints: seen on a loaded CI machine, a probe node known
+        for 2 s with none of its subscriptions (every rclpy node publishes /rosout)."""
+        seen = bare = 0
+        for name, ns in self.get_node_names_and_namespaces():
+            if (name, ns) == (self.get_name(), self.get_namespace()):
+                continue
+            seen += 1
+            try:
+                bare += not self.get_publisher_names_and_types_by_node(name, ns)
+            except Exception:  # noqa: BLE001 - the node left between the two calls
+                bare += 1
+        return seen, bare
 
     def wait_readers_matched(self, quiet_s: float = DISCOVERY_QUIET_S,
                              timeout_s: float = DISCOVERY_TIMEOUT_S, expect_peers: bool = False
                              ) -> tuple[int, dict[str, int], int]:
         """Wait until every subscription already on the domain matched our publishers and
-        discovery has shown nothing new for quiet_s [s] (with expect_peers, also until some
-        other node was seen: a loaded machine can take longer than quiet_s to answer);
+        discovery has shown nothing new for quiet_s [s], every other node with its endpoints
+        (with expect_peers, also until some other node was seen: a loaded machine can take longer than quiet_s to answer);
         at most timeout_s [s]. Returns (matched subscriptions, topic -> still unmatched,
         other nodes seen)."""
         start = last_change = time.monotonic()
@@ -147,10 +157,11 @@ class ReplayNode(Node):
         while True:
             now = time.monotonic()
             matched = {t: p.get_subscription_count() for t, p in self.pubs.items()}
-            pending, peers = self.pending_readers(), self.peers()
-            if (matched, pending, peers) != state:
-                state, last_change = (matched, pending, peers), now
-            settled = not pending and now - last_change >= quiet_s and (peers or not expect_peers)
+            pending, (peers, bare) = self.pending_readers(), self.peers()
+            if (matched, pending, peers, bare) != state:
+                state, last_change = (matched, pending, peers, bare), now
+            settled = (not pending and not bare and now - last_change >= quiet_s
+                       and (peers or not expect_peers))
             if settled or now - start >= timeout_s:
                 return sum(matched.values()), pending, peers
             self.serve(0.05)

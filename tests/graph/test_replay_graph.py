@@ -188,19 +188,30 @@ print("answered" if answer is not None and len(answer.values) == 1 else "no answ
 '''
 
 
+# A script's background job starts with SIGINT ignored, and so does all it spawns (the
+# suite under bench/under_load.sh: this test's replay never saw its Ctrl-C, 3 runs of 3);
+# a terminal's Ctrl-C meets Python's own handler, so the player starts with that.
+AT_A_TERMINAL = ("import runpy, signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler);"
+                 " sys.argv = sys.argv[1:]; runpy.run_path(sys.argv[0], run_name='__main__')")
+
+
 def test_replay_answers_the_parameter_services_while_it_plays(domain_env, tmp_path):
     bag = REPO / "bags" / "sample_baseline.mcap"
     (tmp_path / "param_probe.py").write_text(PARAM_PROBE)
-    player = subprocess.Popen([sys.executable, str(REPO / "run_graph.py"), "replay", str(bag),
-                               "--rate", "0.5", "--loop"], cwd=REPO, env=domain_env,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    player = subprocess.Popen([sys.executable, "-c", AT_A_TERMINAL, str(REPO / "run_graph.py"),
+                               "replay", str(bag), "--rate", "0.5", "--loop"], cwd=REPO,
+                              env=domain_env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                              text=True)
     try:
         probe = subprocess.run([sys.executable, str(tmp_path / "param_probe.py")], cwd=REPO,
                                env=domain_env, capture_output=True, text=True, timeout=90)
         assert player.poll() is None, player.stderr.read()[-1000:]      # still playing
     finally:
         player.send_signal(signal.SIGINT)
-        _finish(player)                     # 45 s: a replay graph stopping on a loaded machine
+        try:
+            _finish(player)                 # 45 s: a replay graph stopping on a loaded machine
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"replay still running 45 s after Ctrl-C: {player.stderr.read()[-1000:]}")
     assert probe.stdout.strip() == "answered", probe.stderr[-1000:]
     assert player.returncode == 130                 # Ctrl-C of a looping replay: stopped
 
