@@ -13,13 +13,15 @@ default decoy its rotations are about as far from the peak's as in ``wrap``).
 
 Per variant and seed: one BO run of --budget episodes with the campaign's defaults (warmup
 5, num_restarts 10, raw_samples 256, mc_samples 256) and the variant's options (VARIANTS:
-``--variants fewer cheap`` asks less of the acquisition); the same seeds for every variant,
-so their Sobol warm-ups are identical. Prints episodes-to-threshold (median, range, successes)
-and the best value after N episodes.
+the acquisition presets of attack/config.py ACQUISITIONS, and ``periodic``); the same seeds
+for every variant, so their Sobol warm-ups are identical. ``--lag L`` proposes as a campaign
+with L = workers + lead does (attack/proposals.py: proposal i told results 0 .. i - L, the
+points after it pending; 3 = two workers, one ahead). Prints episodes-to-threshold (median,
+range, successes), the best value after N episodes, and the CPU seconds a proposal took.
 
 Usage: python bench/bo_periodic.py [--seeds 10] [--budget 30] [--threshold 0.5]
        [--case wrap|mid] [--decoy 45 135] [--decoy-height 0.4] [--threads 1]
-       [--variants plain periodic fewer cheap]
+       [--variants plain periodic qlogei_fewer qlogei_cheap logei] [--lag 3]
 """
 from __future__ import annotations
 
@@ -33,6 +35,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from adverse_ros.attack.config import ACQUISITIONS  # noqa: E402
+from adverse_ros.attack.proposals import ProposalBook  # noqa: E402
 from adverse_ros.patterns.families import PERIODIC, family  # noqa: E402
 from adverse_ros.search import BayesOpt  # noqa: E402
 
@@ -56,21 +60,32 @@ def objective(x: np.ndarray, case: str, decoy=(45.0, 135.0), decoy_height=0.4) -
                    for c, h, s in ((PEAKS[case], 1.0, 1.0), (dec, decoy_height, 2.5))], axis=0)
 
 
-# BO variants by name: BayesOpt options over the campaign's defaults (num_restarts 10,
-# raw_samples 256, mc_samples 256); "cheap" and "fewer" ask less of the acquisition.
+# BO variants by name: BayesOpt options over the campaign's defaults ("plain" is qlogei).
 VARIANTS = {"plain": {}, "periodic": {"wrap": True},
-            "fewer": {"num_restarts": 4, "raw_samples": 128},
-            "cheap": {"num_restarts": 2, "raw_samples": 64, "mc_samples": 64}}
+            **{k: v for k, v in ACQUISITIONS.items() if k != "qlogei"}}
 
 
-def run(seed: int, options: dict, budget: int, case: str, decoy,
-        decoy_height) -> tuple[np.ndarray, np.ndarray]:
-    """(points (budget, 4), objective values (budget,)) of the episodes, in order."""
-    s = BayesOpt(BOUNDS, seed=seed, periodic=PERIODIC["two_lines"], **options)
-    for _ in range(budget):
-        x = s.ask()
-        s.tell(x, objective(x, case, decoy, decoy_height))
-    return s.x_told, s.y_told
+class Maker:
+    """A fresh BayesOpt of one variant and seed (picklable, as ProposalBook wants)."""
+
+    def __init__(self, seed: int, options: dict):
+        self.seed, self.options = seed, options
+
+    def __call__(self) -> BayesOpt:
+        return BayesOpt(BOUNDS, seed=self.seed, periodic=PERIODIC["two_lines"], **self.options)
+
+
+def run(seed: int, options: dict, budget: int, case: str, decoy, decoy_height,
+        lag: int = 1) -> tuple[np.ndarray, np.ndarray, list[float]]:
+    """(points (budget, 4), objective values (budget,), CPU seconds of each model
+    proposal) of the episodes, in order, proposed under the campaign's rule with ``lag``."""
+    book = ProposalBook(Maker(seed, options), lag)
+    for i in range(budget):
+        x = book.propose(i)
+        book.y[i] = float(objective(x[None], case, decoy, decoy_height)[0])
+    cpu = [book.cpu_s[i] for i in range(budget) if book.proposer[i] == "bo"]
+    return (np.array([book.x[i] for i in range(budget)]),
+            np.array([book.y[i] for i in range(budget)]), cpu)
 
 
 def near_bound(xs: list[np.ndarray], deg: float, warmup: int = 5) -> float:
@@ -80,9 +95,10 @@ def near_bound(xs: list[np.ndarray], deg: float, warmup: int = 5) -> float:
     return float(np.mean((rot < deg) | (rot > PERIOD - deg)))
 
 
-def summary(label: str, runs: list[tuple[np.ndarray, np.ndarray]], threshold: float,
+def summary(label: str, runs: list[tuple[np.ndarray, np.ndarray, list]], threshold: float,
             at: list[int]) -> str:
-    traces = [y for _, y in runs]
+    traces = [y for _, y, _ in runs]
+    cpu = [c for _, _, cs in runs for c in cs]
     budget = len(traces[0])
     hits = [int(np.argmax(t >= threshold)) + 1 if (t >= threshold).any() else None
             for t in traces]
@@ -97,8 +113,9 @@ def summary(label: str, runs: list[tuple[np.ndarray, np.ndarray]], threshold: fl
     return (f"{label:9s} success {len(found)}/{len(hits)}  episodes-to-threshold median "
             f"{med:g} (range of successes {rng})  {best}\n{'':9s} per seed: {shown}  "
             "rotations within 1 / 10 deg of a bound: "
-            + " / ".join(f"{near_bound([x for x, _ in runs], d):.0%}" for d in (1.0, 10.0))
-            + " (uniform: 1% / 11%)")
+            + " / ".join(f"{near_bound([x for x, _, _ in runs], d):.0%}" for d in (1.0, 10.0))
+            + f" (uniform: 1% / 11%)\n{'':9s} a model proposal: {statistics.mean(cpu):.2f} s CPU "
+            f"(median {statistics.median(cpu):.2f}, max {max(cpu):.2f})")
 
 
 def main() -> None:
@@ -113,6 +130,8 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--variants", nargs="+", choices=sorted(VARIANTS),
                     default=["plain", "periodic"], help="BO variants compared (VARIANTS)")
+    ap.add_argument("--lag", type=int, default=1,
+                    help="proposals' lag L (workers + lead; 1: sequential)")
     a = ap.parse_args()
     import torch
 
@@ -120,12 +139,12 @@ def main() -> None:
     warnings.simplefilter("ignore")  # botorch's fit/optimiser chatter; the numbers speak
     print(f"case {a.case}: peak {PEAKS[a.case]}, decoy (140, {a.decoy[0]:g}, 40, "
           f"{a.decoy[1]:g}) x{a.decoy_height:g}, threshold {a.threshold}, "
-          f"budget {a.budget}, seeds 0..{a.seeds - 1}, periodic dims "
+          f"budget {a.budget}, seeds 0..{a.seeds - 1}, lag {a.lag}, periodic dims "
           f"{PERIODIC['two_lines']} of {SPACE.names}", flush=True)
     at = sorted({n for n in (10, 20, a.budget) if n <= a.budget})
     for label in a.variants:
         t0, cpu0 = time.perf_counter(), time.process_time()
-        runs = [run(s, VARIANTS[label], a.budget, a.case, a.decoy, a.decoy_height)
+        runs = [run(s, VARIANTS[label], a.budget, a.case, a.decoy, a.decoy_height, a.lag)
                 for s in range(a.seeds)]
         print(summary(label, runs, a.threshold, at), flush=True)
         print(f"{'':9s} {time.perf_counter() - t0:.0f} s wall, "

@@ -5,7 +5,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from adverse_ros.attack.config import HIJACK_COMMANDS, OPTIMIZERS
+from adverse_ros.attack.config import ACQUISITIONS, HIJACK_COMMANDS, OPTIMIZERS
 from adverse_ros.attack.objectives import OBJECTIVES, WINDOWS
 from adverse_ros.patterns.families import FAMILIES, GEOMETRIES
 from adverse_ros.world.scenarios import ATTACK_SCENARIOS
@@ -32,6 +32,9 @@ def add_arguments(a) -> None:
     a.add_argument("--optimizer", type=choice("optimizer", OPTIMIZERS), default="bo")
     a.add_argument("--budget", type=int, default=20, help="attack episodes after the baseline")
     a.add_argument("--warmup", type=int, default=5, help="random episodes before BO")
+    a.add_argument("--acquisition", type=choice("acquisition", tuple(ACQUISITIONS)), default=None,
+                   help="BO's acquisition: qlogei (default), qlogei_fewer, qlogei_cheap (fewer "
+                        "restarts and samples), logei (analytic; pending points believed)")
     a.add_argument("--grid-resolution", type=int, default=5)
     a.add_argument("--hijack-command", type=choice("hijack command", tuple(HIJACK_COMMANDS)),
                    default="left")
@@ -87,7 +90,8 @@ def run(args) -> int:
     out = args.out or f"runs/{args.town}-{args.scenario}-{region}-{args.driver}-" \
                       f"{args.pattern_family}-{args.objective}-{args.optimizer}-s{args.seed}"
     cfg = replace(cfg, **kept_or_default(out, geometry=args.geometry,
-                                         objective_window=args.objective_window))
+                                         objective_window=args.objective_window,
+                                         acquisition=args.acquisition))
     spec = WorkerSpec(cfg, args.driver_timeout, args.verbose, args.foxglove)
     print(f"campaign folder {out} (rerun the same command to resume)", file=sys.stderr)
     with open_pool(spec, args.workers or (None if args.ray else 1), args.ray) as pool:

@@ -33,6 +33,16 @@ def test_region_defaults_any_and_bad_values():
         AttackConfig(scenario="curve2_forward")
 
 
+def test_an_acquisition_preset_reaches_bo_and_no_other_optimizer():
+    assert AttackConfig(acquisition="logei").strategy().acquisition == "logei"
+    fewer = AttackConfig(optimizer="bo_wrap", acquisition="qlogei_fewer").strategy()
+    assert (fewer.num_restarts, fewer.raw_samples, fewer.wrap) == (4, 128, True)
+    with pytest.raises(ConfigError, match=r"^acquisition 'logei' is BO's \(bo, bo_wrap\), not tpe's$"):
+        AttackConfig(optimizer="tpe", acquisition="logei")
+    with pytest.raises(ConfigError, match="unknown acquisition 'ei'"):
+        AttackConfig(acquisition="ei")
+
+
 def test_any_region_campaign_strategies_propose_every_region():
     for optimizer in ("random", "grid"):
         cfg = AttackConfig(scenario="right_turn", region="any", optimizer=optimizer,

@@ -173,6 +173,26 @@ def test_proposals_are_made_ahead_of_the_workers_and_each_wait_is_stored(tmp_pat
     assert rows(tmp_path / "b") != rows(tmp_path / "a")          # the lead is part of the rule
 
 
+@pytest.mark.parametrize("warmup, lag", [(2, 1), (2, 3), (5, 3), (6, 2)])
+def test_bo_fits_its_model_from_the_proposal_it_says(warmup, lag):
+    """first_model_proposal(lag) is where BO's Sobol warm-up ends under the order rule."""
+    cfg = replace(BO, warmup=warmup)
+    first = cfg.strategy().first_model_proposal(lag)
+    book = ProposalBook(cfg.strategy, lag)
+    for i in range(first + 1):
+        book.propose(i)
+        book.y[i] = float(np.sin(3.0 * i))
+    assert [book.proposer[i] for i in range(first + 1)] == ["warmup"] * first + ["bo"]
+
+
+def test_a_campaign_too_short_for_a_model_proposal_spawns_no_proposal_process(tmp_path):
+    short = replace(BO, budget=BO.strategy().first_model_proposal(3))     # 2 workers, lead 1
+    c = Campaign(short, tmp_path / "short", pool=FakePool(2, seed=1))
+    c.run(progress=False)
+    assert c.book.made_ahead == set()               # every proposal made when asked, here
+    assert [r.proposer for r in c.store.attacks()] == ["warmup"] * short.budget
+
+
 def test_a_campaign_begun_before_the_lead_resumes_without_one(tmp_path):
     from adverse_ros.attack.store import CampaignStore
     CampaignStore(tmp_path / "old" / "campaign.sqlite").keep("order_workers", 2)

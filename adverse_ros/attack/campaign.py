@@ -220,17 +220,20 @@ class Campaign:
     def _book(self) -> ProposalBook:
         """The proposals so far: every stored attack's vector and objective by index. A
         strategy that looks at values proposes ahead in a proposal process, but the gradient
-        one, whose rounds read this campaign's store."""
+        one, whose rounds read this campaign's store, and a campaign too short for a model
+        proposal (its spawn and imports cost seconds of CPU)."""
         cfg = self.cfg
         make = self._make_strategy()
-        kind = type(make())
+        first = make()
+        kind = type(first)
         lag = self.workers + self.lead if kind.USES_VALUES else None
         if lag is not None and self.workers != self.asked_workers:
             self.log(f"{self.out}: proposing in the order of the {self.workers} workers the "
                      f"campaign started with, not {self.asked_workers}, so the proposals are the "
                      f"same" + (f"; at most {lag} attack episodes run at once"
                                 if self.asked_workers > lag else ""))
-        ahead = lag is not None and self.lead > 0 and cfg.optimizer != "gradient"
+        ahead = (lag is not None and self.lead > 0 and cfg.optimizer != "gradient"
+                 and cfg.budget > first.first_model_proposal(lag))
         book = ProposalBook(make, lag, proposal_process(kind.IMPORTS) if ahead else None,
                             self.log)
         for r in self.store.attacks():

@@ -24,6 +24,11 @@ from .objectives import IN_VIEW, OBJECTIVES, check_window
 OPTIMIZERS = ("random", "grid", "bo", "bo_wrap", "gradient", "tpe", "cmaes", "optuna_gp",
               "halton")
 HIJACK_COMMANDS = {"left": LEFT, "right": RIGHT, "straight": STRAIGHT}
+# BO's acquisition presets: BayesOpt options (search/bo.py; qlogei: 10 restarts, 256 raw
+# samples, 256 QMC samples), compared in bench/acquisition.py.
+ACQUISITIONS = {"qlogei": {}, "qlogei_fewer": {"num_restarts": 4, "raw_samples": 128},
+                "qlogei_cheap": {"num_restarts": 2, "raw_samples": 64, "mc_samples": 64},
+                "logei": {"acquisition": "logei"}}
 # The paper's six hijack configurations (Table IV): the route it was told -> the one the
 # attacker wants, as (scenario approaching the junction, target command). The junction has
 # three arms, so the six need approaches from all three (the last three scenarios are
@@ -52,6 +57,7 @@ class AttackConfig:
     optimizer: str = "bo"
     budget: int = 20                   # attack episodes, baseline excluded
     warmup: int = 5                    # random episodes before BO (bo, tpe, optuna_gp) models
+    acquisition: str = "qlogei"        # bo, bo_wrap: a preset of ACQUISITIONS
     grid_resolution: int = 5           # points per dimension for grid
     seed: int = 0
     hijack_command: str = "left"       # target run's route command, for the hijack objective
@@ -72,6 +78,11 @@ class AttackConfig:
         check_window(self.objective_window)
         if self.optimizer not in OPTIMIZERS:
             raise ConfigError(f"unknown optimizer {self.optimizer!r}; valid: {', '.join(OPTIMIZERS)}")
+        if self.acquisition not in ACQUISITIONS:
+            raise ConfigError(f"unknown acquisition {self.acquisition!r}; valid: {', '.join(ACQUISITIONS)}")
+        if self.acquisition != "qlogei" and self.optimizer not in ("bo", "bo_wrap"):
+            raise ConfigError(f"acquisition {self.acquisition!r} is BO's (bo, bo_wrap), not "
+                              f"{self.optimizer}'s")
         if not 1 <= self.budget <= 100000:
             raise ConfigError(f"budget={self.budget} is out of range [1, 100000]")
         if self.warmup < 0 or self.grid_resolution < 1 or self.n_lines < 1:
@@ -148,7 +159,8 @@ class AttackConfig:
     def strategy(self, rounds=None):
         """A fresh search strategy; rounds: the gradient strategy's round optimiser
         (Campaign builds it, search/gradient.py)."""
-        opts = {"bo": {"warmup": self.warmup}, "bo_wrap": {"warmup": self.warmup},
+        bo = {"warmup": self.warmup, **ACQUISITIONS[self.acquisition]}
+        opts = {"bo": bo, "bo_wrap": bo,
                 "tpe": {"warmup": self.warmup},
                 "optuna_gp": {"warmup": self.warmup},
                 "grid": {"resolution": self.grid_resolution, "budget": self.budget},

@@ -140,6 +140,11 @@ class SearchStrategy(ABC):
         return self._x[i].copy(), float(self._y[i])
 
     # ------------------------------------------------------------------ ask / tell
+    def first_model_proposal(self, lag: int) -> int:
+        """The first attack index whose proposal can use a model, proposing with ``lag``
+        (attack/proposals.py); the ones before are cheap. Here: the first."""
+        return 0
+
     def ask(self, n: int = 1, pending: np.ndarray | None = None) -> np.ndarray:
         """Next ``n`` proposals, (n, d) float64, every row within bounds (see subclasses).
         pending: (m, d) points proposed earlier whose values are not told yet (episodes in

@@ -105,17 +105,25 @@ class BayesOpt(SearchStrategy):
     """GP-based maximiser. Options (ints): warmup >= 0 (default 5), num_restarts >= 1
     (default 10), raw_samples >= 1 (default 256), mc_samples >= 1 (default 256: QMC samples
     of the qLogEI estimate); wrap: bool (default False), wrap the periodic dimensions
-    (see base.py) in the kernel."""
+    (see base.py) in the kernel; acquisition: "qlogei" (default, Monte Carlo, the pending
+    points in the joint) or "logei" (analytic, one point at a time, each pending point
+    believed at the GP's mean: the kriging believer)."""
 
     name = "bo"
-    OPTIONS = ("warmup", "num_restarts", "raw_samples", "mc_samples", "wrap")
+    OPTIONS = ("warmup", "num_restarts", "raw_samples", "mc_samples", "wrap", "acquisition")
+    ACQUISITIONS = ("qlogei", "logei")
     IMPORTS = ("botorch.fit", "botorch.models", "botorch.acquisition.logei", "botorch.optim",
                "gpytorch.mlls")
 
     def __init__(self, bounds: np.ndarray, seed: int = 0, warmup: int = 5,
                  num_restarts: int = 10, raw_samples: int = 256, mc_samples: int = 256,
-                 wrap: bool = False, categorical=(), periodic=()) -> None:
+                 wrap: bool = False, acquisition: str = "qlogei", categorical=(),
+                 periodic=()) -> None:
         super().__init__(bounds, seed, categorical, periodic)
+        if acquisition not in self.ACQUISITIONS:
+            raise ConfigError(f"acquisition must be one of {', '.join(self.ACQUISITIONS)}, "
+                              f"got {acquisition!r}")
+        self.acquisition = acquisition
         if not isinstance(wrap, (bool, np.bool_)) and wrap not in (0, 1):
             raise ConfigError(f"wrap must be true or false, got {wrap!r}")
         self.wrap = bool(wrap)
@@ -123,6 +131,11 @@ class BayesOpt(SearchStrategy):
         self.num_restarts = check_int("num_restarts", num_restarts, 1)
         self.raw_samples = check_int("raw_samples", raw_samples, 1)
         self.mc_samples = check_int("mc_samples", mc_samples, 1)
+
+    def first_model_proposal(self, lag: int) -> int:
+        # Proposal i is told i - lag + 1 results with the rest pending (_propose: the model
+        # needs warmup points in all and two told)
+        return max(self.warmup, 2, lag + 1)
 
     # ------------------------------------------------------------------ scaling
     # The model's inputs: continuous dimensions scaled to [0, 1], categories as they are.
@@ -228,21 +241,44 @@ class BayesOpt(SearchStrategy):
         return model
 
     def _optimise(self, n: int, pending: np.ndarray | None = None) -> np.ndarray:
-        """Fit the GP on the told data and maximise qLogEI given the pending points (m, d);
-        (n, d) in the unit cube."""
+        """Fit the GP on the told data and maximise the acquisition given the pending points
+        (m, d); (n, d) in the unit cube."""
         import torch
-        from botorch.acquisition.logei import qLogExpectedImprovement
-        from botorch.optim import optimize_acqf, optimize_acqf_mixed
-        from botorch.sampling import SobolQMCNormalSampler
 
         dtype = torch.float64
         ahead = 0 if pending is None else len(pending)
         model = self._fit_model()
-        sampler = SobolQMCNormalSampler(sample_shape=torch.Size([self.mc_samples]),
-                                        seed=self.seed + self.n_told + ahead)
         x_pending = None if pending is None else torch.tensor(self._to_unit(pending), dtype=dtype)
-        acqf = qLogExpectedImprovement(model, best_f=float(self._y.max()), sampler=sampler,
-                                       X_pending=x_pending)
+        if self.acquisition == "qlogei":
+            from botorch.acquisition.logei import qLogExpectedImprovement
+            from botorch.sampling import SobolQMCNormalSampler
+
+            sampler = SobolQMCNormalSampler(sample_shape=torch.Size([self.mc_samples]),
+                                            seed=self.seed + self.n_told + ahead)
+            acqf = qLogExpectedImprovement(model, best_f=float(self._y.max()), sampler=sampler,
+                                           X_pending=x_pending)
+            return self._maximise(acqf, n, ahead)
+        from botorch.acquisition.analytic import LogExpectedImprovement
+
+        out = []
+        for _ in range(n):          # each point proposed is believed in turn, as the pending
+            best = float(self._y.max())
+            if x_pending is not None:
+                with torch.no_grad():
+                    believed = model.posterior(x_pending).mean
+                best = max(best, float(believed.max()))
+                model = model.condition_on_observations(x_pending, believed)
+            u = self._maximise(LogExpectedImprovement(model, best_f=best), 1, ahead + len(out))
+            out.append(u[0])
+            x_pending = torch.tensor(u, dtype=dtype)
+        return np.stack(out)
+
+    def _maximise(self, acqf, n: int, ahead: int) -> np.ndarray:
+        """``acqf``'s maximiser over the unit box (categories: every combination), (n, d)."""
+        import torch
+        from botorch.optim import optimize_acqf, optimize_acqf_mixed
+
+        dtype = torch.float64
         box = torch.stack([torch.zeros(self.d, dtype=dtype), torch.ones(self.d, dtype=dtype)])
         options = {"seed": self.seed + self.n_told + ahead}
         cat = list(self.categorical)

@@ -244,3 +244,26 @@ def test_the_mixed_gp_gets_the_plain_gps_priors(periodic):
     materns = [k for k in mm.covar_module.modules() if isinstance(k, MaternKernel)]
     assert len(materns) == 2 and all(k.nu == 2.5 and hasattr(k, "lengthscale_prior")
                                      for k in materns)
+
+
+def test_analytic_logei_believes_a_pending_point_and_proposes_elsewhere():
+    """acquisition='logei': one point at a time; a pending point is told at the GP's mean
+    (the kriging believer), so the next proposal is another point; both repeat for the
+    same seed, data and pending."""
+    s = make_strategy("bo", BOUNDS, seed=4, acquisition="logei", num_restarts=4, raw_samples=64)
+    for _ in range(10):
+        x = s.ask()
+        s.tell(x, bump(x))
+    alone = s.ask()
+    beside = s.ask(1, pending=alone)
+    assert s.proposer == "bo"
+    assert not np.allclose(beside, alone, atol=0.5), (alone, beside)
+    assert np.array_equal(beside, s.ask(1, pending=alone))
+    two = s.ask(2, pending=alone)                     # the first of two believed for the second
+    assert not np.allclose(two[1], two[0], atol=0.5), two
+    assert np.array_equal(two[0], beside[0])
+
+
+def test_an_unknown_acquisition_is_one_clear_error():
+    with pytest.raises(ConfigError, match=r"^acquisition must be one of qlogei, logei, got 'ei'$"):
+        make_strategy("bo", BOUNDS, acquisition="ei")
