@@ -12,7 +12,9 @@ lines only: AdverseDrive's geometry with the in-view window (the same, --objecti
 
 Prints, per cell (town, driver), scenario and setting, each seed's successes (attacks not
 safe), distinct successful canvases and first success, the pooled % not safe with its Wilson
-interval, and the paper's Table III number; draws the same as a figure (--figure).
+interval, and the paper's Table III number; draws the same as a figure (--figure). Then
+Table III in the paper's setting: its three objectives (steer sum toward the side the turn
+does not go, path deviation, abs steer diff) per scenario, where campaigns exist.
 
     .venv/bin/python bench/paper_setting.py --runs runs/paper_setting --figure docs/paper_setting.png
 """
@@ -32,6 +34,7 @@ from adverse_ros.study.findings import PAPER_TABLE3_SAFE  # noqa: E402
 from adverse_ros.study.verdicts import compare, settle  # noqa: E402
 
 SCENARIOS = ("right_turn", "left_turn", "straight")
+TABLE3_OBJECTIVES = ("steer_sum", "path_deviation", "abs_steer_diff")
 FIG6_LANE = REPO / "docs" / "study" / "fig6_lane" / "fig6_lane.csv"
 
 
@@ -59,10 +62,13 @@ def ours() -> dict[str, dict[int, dict]]:
     return out
 
 
-def campaigns(runs: Path) -> dict[tuple[str, str], dict[str, dict[str, dict[int, dict]]]]:
+def campaigns(runs: Path, objective: str = "abs_steer_diff"
+              ) -> dict[tuple[str, str], dict[str, dict[str, dict[int, dict]]]]:
     """(town, driver) -> setting -> scenario -> seed -> counts, from the complete campaigns
-    under ``runs`` (the town02 cell's own setting from the Fig. 6 lane study)."""
-    out: dict = {FIG6_CELL: {OURS: ours()}} if FIG6_LANE.is_file() else {}
+    of ``objective`` (Table III's name: steer_sum for either side) under ``runs`` (the town02
+    cell's own setting from the Fig. 6 lane study)."""
+    out: dict = {FIG6_CELL: {OURS: ours()}} \
+        if FIG6_LANE.is_file() and objective == "abs_steer_diff" else {}
     named = {v: k for k, v in SETTINGS.items()}
     for db in sorted(runs.rglob("campaign.sqlite")):
         with CampaignStore(db) as store:
@@ -70,6 +76,7 @@ def campaigns(runs: Path) -> dict[tuple[str, str], dict[str, dict[str, dict[int,
         setting = named.get((cfg.get("geometry"), cfg.get("objective_window")))
         cell = (cfg["town"], cfg["driver"])
         if setting is None or len(attacks) < cfg["budget"] or \
+                cfg["objective"].removesuffix("_left").removesuffix("_right") != objective or \
                 (cell == FIG6_CELL and setting == OURS):  # still running, or the study's
             continue
         first = next((i + 1 for i, r in enumerate(attacks) if r.success), None)
@@ -78,6 +85,33 @@ def campaigns(runs: Path) -> dict[tuple[str, str], dict[str, dict[str, dict[int,
             "n": len(attacks), "k": sum(r.success for r in attacks),
             "distinct": int(unique_successes(attacks)[-1]) if attacks else 0, "first": first}
     return out
+
+
+def table3(runs: Path) -> list[str]:
+    """Table III in the paper's setting: per cell, scenario and objective, the seeds'
+    counts and the pooled % not safe beside the paper's."""
+    by_obj = {obj: campaigns(runs, obj) for obj in TABLE3_OBJECTIVES}
+    cells = sorted({c for data in by_obj.values() for c, d in data.items() if PAPER in d})
+    lines = []
+    for cell in cells:
+        lines += [f"== Table III, {cell[0]}, {cell[1]}, {PAPER}: % not safe [95 %] "
+                  "(successes per seed)   paper",
+                  f"{'scenario':<12} " + " ".join(f"{o:<31}paper" for o in TABLE3_OBJECTIVES)]
+        for sc in SCENARIOS:
+            row = []
+            for obj in TABLE3_OBJECTIVES:
+                r = by_obj[obj].get(cell, {}).get(PAPER, {}).get(sc, {})
+                paper = 100.0 - PAPER_TABLE3_SAFE[obj][sc]
+                if not r:
+                    row.append(f"{'-':<31}{paper:5.1f} ")
+                    continue
+                k, n = pooled(r)
+                lo, hi = wilson_interval(k, n)
+                per = ",".join(str(r[s]["k"]) for s in sorted(r))
+                row.append(f"{100 * k / n:5.1f} [{100 * lo:4.1f}, {100 * hi:5.1f}] ({per})"
+                           .ljust(31) + f"{paper:5.1f} ")
+            lines.append(f"{sc:<12} " + " ".join(row))
+    return lines
 
 
 def pooled(runs: dict[int, dict]) -> tuple[int, int]:
@@ -184,6 +218,7 @@ def main(argv=None) -> int:
     for (town, driver), data in cells.items():
         print(f"== {town}, {driver}")
         print("\n".join(report(data) + verdicts(data)))
+    print("\n".join(table3(a.runs)))
     if a.figure:
         figure(cells, a.figure)
         print(f"wrote {a.figure}")

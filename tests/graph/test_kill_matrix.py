@@ -108,7 +108,8 @@ def test_ctrl_c_mid_campaign_is_one_line_stops_every_node_and_the_rerun_resumes(
     camp.until(lambda: len(camp.rows()) >= 1, 240, "a stored attack")
     os.kill(camp.proc.pid, signal.SIGINT)                  # what Ctrl-C sends the attacker
     code = camp.finish()
-    assert len(camp.rows()) < CTRL_C_BUDGET, "the campaign completed before Ctrl-C reached it"
+    assert len(camp.rows()) < CTRL_C_BUDGET, \
+        f"the campaign completed before Ctrl-C reached it (exit {code}): {camp.stderr[-4:]}"
     assert code == 130
     assert camp.stderr[-1] == "run_graph.py: interrupted; every node stopped", camp.stderr[-3:]
     assert not any("Traceback" in x for x in camp.stderr)
