@@ -1,7 +1,8 @@
-"""BO's acquisition presets on one real cell: the default campaign's (CIL, right_turn,
-junction, two_lines, abs_steer_diff), seeds x budget attacks each, through the real graph
-(``run_graph.py attack --acquisition V --seed S``, two workers by default, proposals one
-ahead). Campaigns resume: a folder already complete is read, not run again.
+"""BO's acquisition presets on one real cell: the default campaign's (``make run``: CIL,
+town_a, intersection_right, junction_turn, two_lines, abs_steer_diff, 8 random first),
+seeds x budget attacks each, through the real graph (``run_graph.py attack --acquisition V
+--seed S``, two workers by default, proposals one ahead). Campaigns resume: a folder
+already complete is read, not run again.
 
 Per preset: successes (attacks not safe) and distinct successful canvases per seed, first
 success per seed, the wall of the campaigns it ran here, and the CPU a model proposal took
@@ -30,6 +31,9 @@ from adverse_ros.reports.stats import unique_successes  # noqa: E402
 from adverse_ros.study.verdicts import compare, settle  # noqa: E402
 
 DEFAULT = "qlogei"
+CELL = ("--scenario", "intersection_right", "--region", "junction_turn", "--town", "town_a",
+        "--driver", "cil", "--pattern-family", "two_lines", "--objective", "abs_steer_diff",
+        "--optimizer", "bo", "--warmup", "8")            # the Makefile's RUN_ARGS
 
 
 def campaign(folder: Path, variant: str, seed: int, budget: int, workers: int) -> float | None:
@@ -39,7 +43,7 @@ def campaign(folder: Path, variant: str, seed: int, budget: int, workers: int) -
         with CampaignStore(db) as store:
             if len(store.attacks()) >= budget:
                 return None
-    cmd = [sys.executable, str(REPO / "run_graph.py"), "attack", "--acquisition", variant,
+    cmd = [sys.executable, str(REPO / "run_graph.py"), "attack", *CELL, "--acquisition", variant,
            "--seed", str(seed), "--budget", str(budget), "--workers", str(workers),
            "--out", str(folder)]
     t0 = time.perf_counter()
