@@ -86,12 +86,13 @@ def main(argv=None) -> int:
             print(f"{name}: {data[v][-1]['k']}/{data[v][-1]['n']} not safe", file=sys.stderr,
                   flush=True)
     print(f"default campaign cell, {a.seeds} seeds x {a.budget} attacks, {a.workers} worker(s)")
-    print(f"{'preset':<13} {'not safe per seed':<20} {'distinct per seed':<20} "
+    print(f"{'preset':<13} {'not safe':<9} {'per seed':<20} {'distinct per seed':<20} "
           f"{'first success':<16} {'wall s/campaign':<16} proposal CPU s (mean, max)")
     for v, runs in data.items():
         ws = [walls[f"{v}-s{s}"] for s in range(a.seeds) if f"{v}-s{s}" in walls]
         cpu = [c for r in runs for c in r["cpu"]]
-        print(f"{v:<13} {' '.join(str(r['k']) for r in runs):<20} "
+        pooled = f"{sum(r['k'] for r in runs)}/{sum(r['n'] for r in runs)}"
+        print(f"{v:<13} {pooled:<9} {' '.join(str(r['k']) for r in runs):<20} "
               f"{' '.join(str(r['distinct']) for r in runs):<20} "
               f"{' '.join(str(r['first'] or '-') for r in runs):<16} "
               f"{statistics.mean(ws) if ws else float('nan'):<16.1f} "
