@@ -16,7 +16,8 @@ interval, and the paper's Table III number; draws the same as a figure (--figure
 Table III in the paper's setting: its three objectives (steer sum toward the side the turn
 does not go, path deviation, abs steer diff) per scenario, where campaigns exist.
 
-    .venv/bin/python bench/paper_setting.py --runs runs/paper_setting --figure docs/paper_setting.png
+    .venv/bin/python bench/paper_setting.py --runs runs/paper_setting --figure docs/paper_setting.png \
+        --table3-figure docs/paper_setting_table3.png
 """
 from __future__ import annotations
 
@@ -87,11 +88,16 @@ def campaigns(runs: Path, objective: str = "abs_steer_diff"
     return out
 
 
+def table3_data(runs: Path) -> tuple[list, dict]:
+    """(cells with campaigns in the paper's setting, objective -> campaigns(runs, objective))."""
+    by_obj = {obj: campaigns(runs, obj) for obj in TABLE3_OBJECTIVES}
+    return sorted({c for data in by_obj.values() for c, d in data.items() if PAPER in d}), by_obj
+
+
 def table3(runs: Path) -> list[str]:
     """Table III in the paper's setting: per cell, scenario and objective, the seeds'
     counts and the pooled % not safe beside the paper's."""
-    by_obj = {obj: campaigns(runs, obj) for obj in TABLE3_OBJECTIVES}
-    cells = sorted({c for data in by_obj.values() for c, d in data.items() if PAPER in d})
+    cells, by_obj = table3_data(runs)
     lines = []
     for cell in cells:
         lines += [f"== Table III, {cell[0]}, {cell[1]}, {PAPER}: % not safe [95 %] "
@@ -209,16 +215,67 @@ def panel(ax, data, cell: str) -> None:
     ax.grid(axis="y", alpha=0.3)
 
 
+def table3_figure(runs: Path, out: Path) -> None:
+    """One panel per cell: per scenario, each objective's pooled % not safe (95 % Wilson,
+    a dot per seed) beside the paper's (hatched)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cells, by_obj = table3_data(runs)
+    fig, axes = plt.subplots(len(cells), 1, figsize=(8.0, 3.2 * len(cells)), squeeze=False)
+    width = 0.13
+    for ax, cell in zip(axes[:, 0], cells):
+        for j, obj in enumerate(TABLE3_OBJECTIVES):
+            for i, sc in enumerate(SCENARIOS):
+                at = i + (2 * j - 2.5) * width
+                paper = 100.0 - PAPER_TABLE3_SAFE[obj][sc]
+                ax.bar(at + width, paper, width, color=f"C{j}", alpha=0.35, hatch="//",
+                       label=f"{obj}, paper")
+                r = by_obj[obj].get(cell, {}).get(PAPER, {}).get(sc, {})
+                if not r:
+                    continue
+                k, n = pooled(r)
+                lo, hi = wilson_interval(k, n)
+                p = 100 * k / n
+                ax.bar(at, p, width, color=f"C{j}", label=f"{obj}, ours")
+                ax.errorbar(at, p, [[max(0.0, p - 100 * lo)], [max(0.0, 100 * hi - p)]],
+                            color="k", capsize=2, lw=1)
+                for run in r.values():
+                    ax.plot(at, 100 * run["k"] / run["n"], "o", ms=3, color="k", alpha=0.6)
+                ax.text(at, min(100 * hi, 100.0) + 1.5, f"{p:.0f}", ha="center", fontsize=7)
+        ax.set_xticks(range(len(SCENARIOS)), [s.replace("_", " ") for s in SCENARIOS])
+        ax.set_ylabel("% of BO attacks not safe")
+        ax.set_ylim(0, 110)
+        ax.set_title(f"Table III, {cell[0]}, {cell[1]}: the paper's setting, BO 100 (40 random "
+                     "first)\nsolid, numbered: ours (a dot per seed); hatched: the paper's; "
+                     "no number: not run", fontsize=8)
+        ax.grid(axis="y", alpha=0.3)
+    legend: dict = {}
+    for ax in axes[:, 0]:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            legend.setdefault(lab, h)
+    fig.legend(list(legend.values()), list(legend), fontsize=8, loc="lower center", ncol=3)
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=Path, default=REPO / "runs" / "paper_setting")
     ap.add_argument("--figure", type=Path, default=None)
+    ap.add_argument("--table3-figure", type=Path, default=None)
     a = ap.parse_args(argv)
     cells = campaigns(a.runs)
     for (town, driver), data in cells.items():
         print(f"== {town}, {driver}")
         print("\n".join(report(data) + verdicts(data)))
     print("\n".join(table3(a.runs)))
+    if a.table3_figure:
+        table3_figure(a.runs, a.table3_figure)
+        print(f"wrote {a.table3_figure}")
     if a.figure:
         figure(cells, a.figure)
         print(f"wrote {a.figure}")
