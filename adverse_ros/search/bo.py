@@ -260,9 +260,8 @@ class BayesOpt(SearchStrategy):
             return self._maximise(acqf, n, ahead)
         from botorch.acquisition.analytic import LogExpectedImprovement
 
-        out = []
+        out, best = [], float(self._y.max())
         for _ in range(n):          # each point proposed is believed in turn, as the pending
-            best = float(self._y.max())
             if x_pending is not None:
                 with torch.no_grad():
                     believed = model.posterior(x_pending).mean
