@@ -130,18 +130,23 @@ class ReplayNode(Node):
         return out
 
     def peers(self) -> tuple[int, int]:
-        """(other nodes seen on the domain, how many of them show no endpoint yet). A node's
-        name can arrive before its endpoints: seen on a loaded CI machine, a probe node known
-        for 2 s with none of its subscriptions (every rclpy node publishes /rosout)."""
+        """(other nodes seen on the domain, how many of them show no writer or no reader
+        yet). A node's name can arrive before its endpoints, and its writers apart from its
+        readers: seen on a loaded CI machine, a probe node known for 2 s with none of its
+        subscriptions. Every rclpy node writes /rosout and reads its parameter services'
+        requests."""
         seen = bare = 0
         for name, ns in self.get_node_names_and_namespaces():
             if (name, ns) == (self.get_name(), self.get_namespace()):
                 continue
             seen += 1
             try:
-                bare += not self.get_publisher_names_and_types_by_node(name, ns)
-            except Exception:  # noqa: BLE001 - the node left between the two calls
-                bare += 1
+                writes = self.get_publisher_names_and_types_by_node(name, ns)
+                reads = (self.get_subscriber_names_and_types_by_node(name, ns)
+                         or self.get_service_names_and_types_by_node(name, ns))
+            except Exception:  # noqa: BLE001 - the node left between the calls
+                writes = reads = []
+            bare += not (writes and reads)
         return seen, bare
 
     def wait_readers_matched(self, quiet_s: float = DISCOVERY_QUIET_S,
@@ -149,7 +154,8 @@ class ReplayNode(Node):
                              ) -> tuple[int, dict[str, int], int]:
         """Wait until every subscription already on the domain matched our publishers and
         discovery has shown nothing new for quiet_s [s], every other node with its endpoints
-        (with expect_peers, also until some other node was seen: a loaded machine can take longer than quiet_s to answer);
+        (with expect_peers, also until some other node was seen: a loaded machine can take
+        longer than quiet_s to answer);
         at most timeout_s [s]. Returns (matched subscriptions, topic -> still unmatched,
         other nodes seen)."""
         start = last_change = time.monotonic()
