@@ -55,7 +55,8 @@ while time.monotonic() < deadline and any(len(got[t]) < n for t, n in expected.i
         last = time.monotonic()
     elif last is not None and time.monotonic() - last > 6.0:
         break
-json.dump(got, open(out, "w"))
+with open(out, "w") as f:
+    json.dump(got, f)
 node.destroy_node()
 rclpy.try_shutdown()
 '''
@@ -92,7 +93,8 @@ def _hashes(bag: Path) -> dict[str, list[str]]:
 def _run_probe(tmp_path, env, expected: dict, *publishers: str) -> subprocess.Popen:
     """The probe subscriber, started and ready (bounded) before this returns."""
     (tmp_path / "probe.py").write_text(PROBE)
-    probe = subprocess.Popen([sys.executable, str(tmp_path / "probe.py"), str(tmp_path / "got.json"),
+    probe = subprocess.Popen([sys.executable, "-X", "faulthandler", str(tmp_path / "probe.py"),
+                              str(tmp_path / "got.json"),
                               json.dumps(expected), "40", *publishers], cwd=REPO, env=env,
                              stdout=subprocess.PIPE, text=True)
     ready, _, _ = select.select([probe.stdout], [], [], 40)
@@ -109,12 +111,18 @@ def _replay(bag: Path, env, *args: str, wait: tuple = ("--wait-subscribers", "20
 
 
 def _finish(proc: subprocess.Popen, timeout_s: float = 45) -> None:
+    """Wait (bounded) for ``proc``; one still running is aborted first, so a process run
+    with ``-X faulthandler`` prints where it hung (the test's captured stderr)."""
     try:
         proc.wait(timeout=timeout_s)
     finally:
         if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+            proc.send_signal(signal.SIGABRT)
+            try:
+                proc.wait(5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
 
 
 def test_replay_reaches_a_live_subscriber_byte_for_byte_at_rate(campaign, domain_env, tmp_path):
