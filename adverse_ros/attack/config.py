@@ -25,7 +25,7 @@ OPTIMIZERS = ("random", "grid", "bo", "bo_wrap", "gradient", "tpe", "cmaes", "op
               "halton")
 HIJACK_COMMANDS = {"left": LEFT, "right": RIGHT, "straight": STRAIGHT}
 # BO's acquisition presets: BayesOpt options (search/bo.py; qlogei: 10 restarts, 256 raw
-# samples, 256 QMC samples), compared in bench/acquisition.py.
+# samples, 256 QMC samples), compared in bench/bo_periodic.py and bench/acquisition_cell.py.
 ACQUISITIONS = {"qlogei": {}, "qlogei_fewer": {"num_restarts": 4, "raw_samples": 128},
                 "qlogei_cheap": {"num_restarts": 2, "raw_samples": 64, "mc_samples": 64},
                 "logei": {"acquisition": "logei"}}
