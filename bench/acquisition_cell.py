@@ -27,8 +27,10 @@ sys.path.insert(0, str(REPO))
 
 from adverse_ros.attack.config import ACQUISITIONS  # noqa: E402
 from adverse_ros.attack.store import CampaignStore  # noqa: E402
-from adverse_ros.reports.stats import unique_successes  # noqa: E402
 from adverse_ros.study.verdicts import compare, settle  # noqa: E402
+
+sys.path.insert(0, str(REPO / "bench"))
+from paper_setting import run_counts  # noqa: E402
 
 DEFAULT = "qlogei"
 CELL = ("--scenario", "intersection_right", "--region", "junction_turn", "--town", "town_a",
@@ -56,9 +58,7 @@ def campaign(folder: Path, variant: str, seed: int, budget: int, workers: int) -
 def read(folder: Path) -> dict:
     with CampaignStore(folder / "campaign.sqlite") as store:
         attacks = store.attacks()
-    return {"k": sum(r.success for r in attacks), "n": len(attacks),
-            "distinct": int(unique_successes(attacks)[-1]) if attacks else 0,
-            "first": next((i + 1 for i, r in enumerate(attacks) if r.success), None),
+    return {**run_counts(attacks),
             "cpu": [r.propose_s for r in attacks if r.proposer == "bo" and r.propose_s]}
 
 

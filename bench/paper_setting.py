@@ -80,12 +80,16 @@ def campaigns(runs: Path, objective: str = "abs_steer_diff"
                 cfg["objective"].removesuffix("_left").removesuffix("_right") != objective or \
                 (cell == FIG6_CELL and setting == OURS):  # still running, or the study's
             continue
-        first = next((i + 1 for i, r in enumerate(attacks) if r.success), None)
         out.setdefault(cell, {}).setdefault(setting, {}).setdefault(
-            cfg["scenario"], {})[int(cfg["seed"])] = {
-            "n": len(attacks), "k": sum(r.success for r in attacks),
-            "distinct": int(unique_successes(attacks)[-1]) if attacks else 0, "first": first}
+            cfg["scenario"], {})[int(cfg["seed"])] = run_counts(attacks)
     return out
+
+
+def run_counts(attacks) -> dict:
+    """One campaign's attacks: n, successes k, distinct successful canvases, first success."""
+    return {"n": len(attacks), "k": sum(r.success for r in attacks),
+            "distinct": int(unique_successes(attacks)[-1]) if attacks else 0,
+            "first": next((i + 1 for i, r in enumerate(attacks) if r.success), None)}
 
 
 def table3_data(runs: Path) -> tuple[list, dict]:
