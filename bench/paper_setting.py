@@ -76,7 +76,7 @@ def campaigns(runs: Path, objective: str = "abs_steer_diff"
             cfg, attacks = store.config(), store.attacks()
         setting = named.get((cfg.get("geometry"), cfg.get("objective_window")))
         cell = (cfg["town"], cfg["driver"])
-        if setting is None or len(attacks) < cfg["budget"] or \
+        if setting is None or len(attacks) < cfg["budget"] or cfg["optimizer"] != "bo" or \
                 cfg["objective"].removesuffix("_left").removesuffix("_right") != objective or \
                 (cell == FIG6_CELL and setting == OURS):  # still running, or the study's
             continue

@@ -9,7 +9,8 @@ from adverse_ros.attack.config import ACQUISITIONS, HIJACK_COMMANDS, OPTIMIZERS
 from adverse_ros.attack.objectives import OBJECTIVES, WINDOWS
 from adverse_ros.patterns.families import FAMILIES, GEOMETRIES
 from adverse_ros.world.scenarios import ATTACK_SCENARIOS
-from cli.common import UsageError, choice, episode_args, foxglove_arg, positive_int, region_args
+from cli.common import (UsageError, choice, episode_args, foxglove_arg, grid_levels,
+                        positive_int, region_args)
 
 NAME, HELP = "attack", "search for a physical attack (resumable)"
 
@@ -35,7 +36,9 @@ def add_arguments(a) -> None:
     a.add_argument("--acquisition", type=choice("acquisition", tuple(ACQUISITIONS)), default=None,
                    help="BO's acquisition: qlogei (default), qlogei_fewer, qlogei_cheap (fewer "
                         "restarts and samples), logei (analytic; pending points believed)")
-    a.add_argument("--grid-resolution", type=int, default=5)
+    a.add_argument("--grid-resolution", type=grid_levels, default=5,
+                   help="grid levels for every parameter (5), or one per parameter in the "
+                        "family's order (single_line 11x34: position x rotation)")
     a.add_argument("--hijack-command", type=choice("hijack command", tuple(HIJACK_COMMANDS)),
                    default="left")
     a.add_argument("--out", default=None, help="campaign folder (default runs/<scenario>-...)")

@@ -68,6 +68,15 @@ def positive_int(kind: str):
     return check
 
 
+def grid_levels(value: str) -> int | tuple[int, ...]:
+    """--grid-resolution: levels for every parameter (5), or one per parameter (11x34)."""
+    parts = value.lower().split("x")
+    if not all(p.isdigit() and int(p) >= 1 for p in parts):
+        raise argparse.ArgumentTypeError(
+            f"grid resolution must be an integer >= 1 or one per parameter as 11x34, got {value!r}")
+    return int(parts[0]) if len(parts) == 1 else tuple(int(p) for p in parts)
+
+
 def town_arg(value: str) -> str:
     """A packaged town's name, or a town file (PATH.json, made absolute for the nodes)."""
     if not value.endswith((".json", ".xodr")):

@@ -48,6 +48,12 @@ def add_arguments(p) -> None:
     p.add_argument("--threads", type=positive_int("threads"), default=2, help="torch threads")
 
 
+def _flag_value(value) -> str:
+    """A stored config value as the attack command reads it (per-parameter grid levels:
+    11x34)."""
+    return "x".join(map(str, value)) if isinstance(value, list) else str(value)
+
+
 def _campaign_config(folder: str) -> dict:
     from adverse_ros.attack.store import CampaignStore
 
@@ -105,7 +111,7 @@ def run(args) -> int:
             return status
     if args.reattack:
         argv = [flag for key, flag in ATTACK_FLAGS.items() if config.get(key) not in (None, "")
-                for flag in (flag, str(config[key]))]
+                for flag in (flag, _flag_value(config[key]))]
         folder = str(Path(args.campaign).resolve()) + f"-{DEFENDED}"
         return _subcommand(cli.attack, [*argv, "--driver", DEFENDED, "--out", folder, *graph])
     return 0

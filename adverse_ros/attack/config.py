@@ -58,7 +58,7 @@ class AttackConfig:
     budget: int = 20                   # attack episodes, baseline excluded
     warmup: int = 5                    # random episodes before BO (bo, tpe, optuna_gp) models
     acquisition: str = "qlogei"        # bo, bo_wrap: a preset of ACQUISITIONS
-    grid_resolution: int = 5           # points per dimension for grid
+    grid_resolution: int | tuple[int, ...] = 5   # grid levels: every dimension, or one each
     seed: int = 0
     hijack_command: str = "left"       # target run's route command, for the hijack objective
     region: str = ""                   # attack region ('' = the scenario's default, 'any')
@@ -85,8 +85,14 @@ class AttackConfig:
                               f"{self.optimizer}'s")
         if not 1 <= self.budget <= 100000:
             raise ConfigError(f"budget={self.budget} is out of range [1, 100000]")
-        if self.warmup < 0 or self.grid_resolution < 1 or self.n_lines < 1:
-            raise ConfigError("warmup must be >= 0, grid_resolution >= 1, n_lines >= 1")
+        if isinstance(self.grid_resolution, list):      # a stored campaign's JSON
+            object.__setattr__(self, "grid_resolution", tuple(self.grid_resolution))
+        levels = self.grid_resolution if isinstance(self.grid_resolution, tuple) \
+            else (self.grid_resolution,)
+        if self.warmup < 0 or self.n_lines < 1 or not levels or \
+                not all(isinstance(r, int) and r >= 1 for r in levels):
+            raise ConfigError("warmup must be >= 0, n_lines >= 1, grid_resolution an int "
+                              f">= 1 or one per parameter, got {self.grid_resolution!r}")
         if self.hijack_command not in HIJACK_COMMANDS:
             raise ConfigError(f"hijack_command must be one of {', '.join(HIJACK_COMMANDS)}")
         check_region(self.scenario, self.region, allow_any=True)

@@ -151,3 +151,40 @@ def test_a_budget_the_grid_cannot_fill_is_refused(fields, size, res):
         AttackConfig(optimizer="grid", **fields)
     assert "\n" not in str(e.value)
     AttackConfig(optimizer="grid", **{**fields, "budget": size})    # a full grid is fine
+
+
+def test_a_campaign_grid_takes_levels_per_parameter_and_keeps_them_through_its_store():
+    """Fig. 4's single line at the paper's resolution: 11 positions x 34 rotations, every
+    point once; a stored config (JSON list) reads back as the same grid."""
+    cfg = AttackConfig(pattern_family="single_line", optimizer="grid",
+                       grid_resolution=(11, 34), budget=374)
+    x = cfg.strategy().ask(374)
+    lo, hi = cfg.search_space().bounds.T
+    assert sorted(set(x[:, 0])) == pytest.approx(list(np.linspace(lo[0], hi[0], 11)))
+    assert len(set(x[:, 1])) == 34 and len({tuple(v) for v in x}) == 374
+    again = AttackConfig(pattern_family="single_line", optimizer="grid",
+                         grid_resolution=[11, 34], budget=374)
+    assert again == cfg and again.grid_resolution == (11, 34)
+    with pytest.raises(ConfigError, match="375 points|374"):
+        AttackConfig(pattern_family="single_line", optimizer="grid",
+                     grid_resolution=(11, 34), budget=375)
+    with pytest.raises(ConfigError, match="one per"):
+        AttackConfig(pattern_family="single_line", optimizer="grid", grid_resolution=(11, 0),
+                     budget=5)
+    with pytest.raises(ConfigError, match="2 ints|one per dimension"):
+        AttackConfig(pattern_family="single_line", optimizer="grid", grid_resolution=(2, 2, 2),
+                     budget=4)
+
+
+@pytest.mark.parametrize("text, levels", [("5", 5), ("11x34", (11, 34)), ("3X4x5", (3, 4, 5))])
+def test_grid_resolution_flag_reads_one_or_per_parameter_levels(text, levels):
+    from cli.common import grid_levels
+    assert grid_levels(text) == levels
+
+
+@pytest.mark.parametrize("text", ["0", "11x", "x3", "1.5", "-2", "11x0"])
+def test_grid_resolution_flag_refuses_anything_else_in_a_line(text):
+    import argparse
+    from cli.common import grid_levels
+    with pytest.raises(argparse.ArgumentTypeError, match="grid resolution"):
+        grid_levels(text)
