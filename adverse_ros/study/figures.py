@@ -96,29 +96,36 @@ def fig4_figure(rows: list[dict]):
     return fig
 
 
-def fig6_figure(curves: list[dict], warmup: int | None = None):
+def fig6_figure(curves: list[dict], warmup: int | None = None, ncols: int | None = None):
     """Unique successful attacks over iterations: per optimizer the mean over seeds (line)
     and the range (band); BO's warm-up end dashed. Rows with a scenario (fig6_lane) get one
-    panel per scenario, as the paper's (a)-(c)."""
+    panel per scenario, as the paper's (a)-(c), ``ncols`` to a row (default all)."""
     if not curves:
         return None
     panels = list(dict.fromkeys(r.get("scenario") for r in curves))
-    fig, axes = plt.subplots(1, len(panels), figsize=(7.5 if len(panels) == 1 else 11, 3.6),
-                             sharey=True, squeeze=False)
-    for ax, panel in zip(axes[0], panels):
-        _search_panel(ax, [r for r in curves if r.get("scenario") == panel], warmup)
+    ncols = min(ncols or len(panels), len(panels))
+    nrows = -(-len(panels) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(7.5 if len(panels) == 1 else 11,
+                                                    3.6 * nrows), sharey=True, squeeze=False)
+    for ax in axes.ravel()[len(panels):]:
+        ax.set_visible(False)
+    order = list(dict.fromkeys(r["optimizer"] for r in curves))   # one colour each
+    for ax, panel in zip(axes.ravel(), panels):
+        _search_panel(ax, [r for r in curves if r.get("scenario") == panel], warmup, order)
         if panel is not None:
             ax.set_title(panel, fontsize=9)
-    axes[0][0].legend(fontsize=8, loc="upper left")
-    axes[0][0].set_ylabel("unique successful attacks")
+        ax.legend(fontsize=8, loc="upper left")
+    for row in axes:
+        row[0].set_ylabel("unique successful attacks")
     fig.suptitle("Fig. 6: unique successful attacks over iterations (mean over seeds, band: "
                  "min-max)", fontsize=9)
     fig.tight_layout()
     return fig
 
 
-def _search_panel(ax, curves: list[dict], warmup: int | None) -> None:
-    for k, opt in enumerate(dict.fromkeys(r["optimizer"] for r in curves)):
+def _search_panel(ax, curves: list[dict], warmup: int | None, order: list[str]) -> None:
+    for opt in dict.fromkeys(r["optimizer"] for r in curves):
+        k = order.index(opt)
         seeds = sorted({r["seed"] for r in curves if r["optimizer"] == opt})
         runs = [np.array([r["unique_successes"] for r in curves
                           if r["optimizer"] == opt and r["seed"] == s]) for s in seeds]

@@ -517,3 +517,23 @@ def test_fig6_lane_curves_panels_and_the_pooled_finding(tmp_path):
     page = write_results(lane, reports=False).read_text()
     assert "## Fig. 6 on the lane-follow scenarios" in page
     assert (tmp_path / "results" / "figures" / "fig6_lane.png").is_file()
+
+
+def test_fig6_figure_wraps_panels_into_rows_and_keeps_one_colour_per_optimizer():
+    from matplotlib.colors import to_hex
+    from adverse_ros.study.figures import fig6_figure
+    curves = [{"scenario": sc, "optimizer": opt, "seed": s, "unique_successes": u}
+              for sc, opts in (("a", ("grid", "bo")), ("b", ("bo",)), ("c", ("random", "bo")),
+                               ("d", ("grid",)))
+              for opt in opts for s in (1, 2) for u in range(5)]
+    fig = fig6_figure(curves, warmup=2, ncols=3)
+    shown = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(fig.axes) == 6 and [ax.get_title() for ax in shown] == ["a", "b", "c", "d"]
+    colour = {}
+    for ax in shown:
+        for line in ax.get_lines():
+            name = line.get_label().split(" (")[0]
+            if name in ("grid", "bo", "random"):
+                assert colour.setdefault(name, to_hex(line.get_color())) == \
+                    to_hex(line.get_color()), name
+    assert len(set(colour.values())) == 3
