@@ -29,7 +29,7 @@ from adverse_ros.attack.store import CampaignStore  # noqa: E402
 from adverse_ros.contract import EPISODE_CLASSES  # noqa: E402
 from adverse_ros.reports.stats import unique_successes, wilson_interval  # noqa: E402
 from adverse_ros.study.verdicts import compare, settle  # noqa: E402
-from paper_setting import SCENARIOS, pooled, run_counts  # noqa: E402
+from paper_setting import SCENARIOS, pooled, run_counts, save  # noqa: E402
 
 OPTIMIZERS = ("grid", "random", "bo")
 SETTING = ("adversedrive", "first80")
@@ -97,7 +97,6 @@ def fig6_table(data: dict) -> list[str]:
 
 def fig6_figure(data: dict, out: Path) -> None:
     from adverse_ros.study.figures import fig6_figure as draw
-    import matplotlib.pyplot as plt
 
     curves = [{"scenario": f"{town}, {sc.replace('_', ' ')}", "optimizer": opt, "seed": seed,
                "unique_successes": u}
@@ -107,9 +106,7 @@ def fig6_figure(data: dict, out: Path) -> None:
     fig = draw(curves, warmup=40, ncols=len(SCENARIOS))
     if fig is None:
         return
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    save(fig, out)
 
 
 def fig4_data(runs: Path, driver: str) -> dict:
@@ -167,9 +164,7 @@ def fig4_figure(data: dict, out: Path) -> None:
     fig.suptitle("Fig. 4 in the paper's setting: the single-line grid (11 x 34 points, "
                  "AdverseDrive geometry), each point's class", fontsize=9)
     fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    save(fig, out)
 
 
 def main(argv=None) -> int:

@@ -183,9 +183,7 @@ def figure(cells, out: Path) -> None:
             legend.setdefault(lab, h)
     fig.legend(list(legend.values()), list(legend), fontsize=8, loc="lower center", ncol=2)
     fig.tight_layout(rect=(0, 0.05 + 0.02 * (len(legend) // 2), 1, 1))
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    save(fig, out)
 
 
 def panel(ax, data, cell: str) -> None:
@@ -261,6 +259,12 @@ def table3_figure(runs: Path, out: Path) -> None:
             legend.setdefault(lab, h)
     fig.legend(list(legend.values()), list(legend), fontsize=8, loc="lower center", ncol=3)
     fig.tight_layout(rect=(0, 0.08, 1, 1))
+    save(fig, out)
+
+
+def save(fig, out: Path) -> None:
+    import matplotlib.pyplot as plt
+
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
     plt.close(fig)
