@@ -106,20 +106,20 @@ def table3(runs: Path) -> list[str]:
     for cell in cells:
         lines += [f"== Table III, {cell[0]}, {cell[1]}, {PAPER}: % not safe [95 %] "
                   "(successes per seed)   paper",
-                  f"{'scenario':<12} " + " ".join(f"{o:<31}paper" for o in TABLE3_OBJECTIVES)]
+                  f"{'scenario':<12} " + " ".join(f"{o:<37}paper" for o in TABLE3_OBJECTIVES)]
         for sc in SCENARIOS:
             row = []
             for obj in TABLE3_OBJECTIVES:
                 r = by_obj[obj].get(cell, {}).get(PAPER, {}).get(sc, {})
                 paper = 100.0 - PAPER_TABLE3_SAFE[obj][sc]
                 if not r:
-                    row.append(f"{'-':<31}{paper:5.1f} ")
+                    row.append(f"{'-':<37}{paper:5.1f} ")
                     continue
                 k, n = pooled(r)
                 lo, hi = wilson_interval(k, n)
                 per = ",".join(str(r[s]["k"]) for s in sorted(r))
                 row.append(f"{100 * k / n:5.1f} [{100 * lo:4.1f}, {100 * hi:5.1f}] ({per})"
-                           .ljust(31) + f"{paper:5.1f} ")
+                           .ljust(37) + f"{paper:5.1f} ")
             lines.append(f"{sc:<12} " + " ".join(row))
     return lines
 

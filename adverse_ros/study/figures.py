@@ -2,7 +2,8 @@
 and town), Fig. 5 (the steering sum against the infractions over a right-turn grid), Fig. 6
 (unique successes over iterations across seeds), Fig. 7 (paths and
 cumulative steering of a baseline, a failed and a successful attack), Table IV (hijack
-success against the paper's) and Fig. 9 (rotations of successful double lines).
+success against the paper's), Fig. 9 (rotations of successful double lines) and the
+placement sweep (% not safe per region along a corner).
 
 Each function takes rows of tables.py and returns a matplotlib Figure, or None when there
 is nothing to draw; the caller saves and closes it.
@@ -142,6 +143,40 @@ def _search_panel(ax, curves: list[dict], warmup: int | None, order: list[str]) 
                 transform=ax.get_xaxis_transform())
     ax.set_xlabel("attack episode")
     ax.grid(alpha=0.3)
+
+
+def placement_figure(rows: list[dict]):
+    """% not safe per region (95 % Wilson), a panel per scenario, road centre and ego lane
+    side by side at each place along the corner."""
+    rows = [r for r in rows if r["n"]]
+    if not rows:
+        return None
+    scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
+    fig, axes = plt.subplots(1, len(scenarios), figsize=(4.8 * len(scenarios), 3.4),
+                             sharey=True, squeeze=False)
+    for ax, sc in zip(axes[0], scenarios):
+        mine = [r for r in rows if r["scenario"] == sc]
+        places = list(dict.fromkeys(r["region"].removesuffix("_lane") for r in mine))
+        for k, (suffix, label) in enumerate((("", "road centre"), ("_lane", "ego lane"))):
+            for i, place in enumerate(places):
+                r = next((r for r in mine if r["region"] == place + suffix), None)
+                if r is None:
+                    continue
+                x = i + (k - 0.5) * 0.38
+                ax.bar(x, r["success_pct"], 0.36, color=f"C{k}", label=label if i == 0 else None)
+                ax.errorbar(x, r["success_pct"], yerr=_bar_err(
+                    r["success_pct"], r["success_lo"], r["success_hi"]), color="k", capsize=2,
+                            lw=0.8)
+        ax.set_xticks(range(len(places)), [p.replace("_", " ") for p in places], fontsize=8)
+        ax.set_title(sc.replace("_", " "), fontsize=9)
+        ax.set_ylim(0, 105)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0][0].set_ylabel("% of attacks not safe")
+    axes[0][0].legend(fontsize=8, loc="upper left")
+    fig.suptitle("Placement: BO attacks not safe per region (bar: 95 % Wilson interval)",
+                 fontsize=9)
+    fig.tight_layout()
+    return fig
 
 
 def table4_figure(rows: list[dict]):

@@ -42,6 +42,7 @@ def collect(study: Study) -> dict:
            "fig6_lane": tables.fig6_lane_curves(data),
            "fig6_lane_summary": tables.fig6_lane_summary(data),
            "fig6_lane_pooled": tables.fig6_summary(data, "fig6_lane"),
+           "placement": tables.placement(data),
            "table4": tables.table4(data, PAPER_TABLE4), "fig9": rot,
            "rotation_summary": tables.rotation_summary(rot),
            "transfer": tables.transfer(data, folders), "grid_pairs": tables.grid_pairs(data),
@@ -112,6 +113,7 @@ def _figures(t: dict, b: Budgets, folder: Path, root: Path) -> dict[str, str]:
                      ("fig5", figures.fig5_figure(t["fig5"], t["fig5_summary"])),
                      ("fig7", figures.fig7_figure(t["fig7"], root)),
                      ("table4", figures.table4_figure(t["table4"])),
+                     ("placement", figures.placement_figure(t["placement"])),
                      ("fig9", figures.fig9_figure(t["fig9"]))):
         if fig is not None:
             fig.savefig(folder / f"{key}.png", dpi=DPI)
@@ -215,6 +217,17 @@ def _blocks(t: dict, fig, town: str) -> dict[str, list[str]]:
                           ("unique_final", "unique successes per run"),
                           ("unique_mean", "mean"), ("first_success", "first success per run"),
                           ("left_out", "runs left out")])],
+        "placement": [f"## Placement: where along the corner the patch lies ({town}, BO, "
+                      "two_lines, abs_steer_diff)", "",
+                      "Regions by where along the corner (approach, curve entry, curve, curve "
+                      "exit), on the road centre or on the ego lane (_lane).",
+                      fig("placement"),
+                      md_table([{**r, "not_safe": _pct(r, "success"),
+                                 "first": r["first_success"] or "-"} for r in t["placement"]],
+                               [("scenario", "scenario"), ("region", "region"), ("n", "n"),
+                                ("not_safe", "% not safe [95 %]"),
+                                ("distinct", "distinct successes"), ("first", "first success"),
+                                ("left_out", "left out")])],
         "table4": ["## Table IV: hijacks", fig("table4"),
                    md_table([{**r, "ours": _pct(r, "success")} for r in t["table4"]],
                             [("hijack", "configuration"), ("scenario", "scenario"), ("n", "n"),

@@ -351,6 +351,20 @@ def fig6_lane_summary(data: dict[str, Loaded]) -> list[dict]:
     return [{"scenario": sc, **optimizer_row(opt, every)} for (sc, opt), every in by.items()]
 
 
+def placement(data: dict[str, Loaded]) -> list[dict]:
+    """One row per placement campaign (scenario x region, in the plan's order): its classes,
+    distinct successful canvases and first success."""
+    rows = []
+    for d in _section(data, "placement"):
+        recs = d.counted
+        rows.append({"scenario": d.spec.config.scenario, "region": d.spec.tag,
+                     "distinct": int(unique_successes(recs)[-1]) if recs else 0,
+                     "first_success": next((i + 1 for i, r in enumerate(recs) if r.success),
+                                           None),
+                     **class_columns(recs), "left_out": d.left_out})
+    return rows
+
+
 def table4(data: dict[str, Loaded], paper: dict[str, float]) -> list[dict]:
     """One row per hijack configuration: success (target exit, no infraction) and classes."""
     rows = []

@@ -537,3 +537,22 @@ def test_fig6_figure_wraps_panels_into_rows_and_keeps_one_colour_per_optimizer()
                 assert colour.setdefault(name, to_hex(line.get_color())) == \
                     to_hex(line.get_color()), name
     assert len(set(colour.values())) == 3
+
+
+def test_placement_rows_page_and_figure_per_region(tmp_path):
+    meta = {"study": "paper", "scale": 0.02, "drivers": ["cil"], "sections": ["placement"]}
+    st = Study.open(tmp_path, paper_plan(0.02, ("cil",), ("placement",)), meta)
+    fill(st, "placement-cil-right_turn-curve_lane",
+         [([1, 2, 3, 4], "safe"), ([5, 6, 7, 8], "offroad"), ([5, 6, 7, 8], "offroad")])
+    fill(st, "placement-cil-right_turn-approach", [([1, 1, 1, 1], "safe")])
+    fill(st, "placement-cil-left_turn-curve", [([2, 2, 2, 2], "safe")], baseline="offroad")
+    rows = {(r["scenario"], r["region"]): r for r in collect(st)["placement"]}
+    lane = rows[("right_turn", "curve_lane")]
+    assert (lane["n"], lane["successes"], lane["distinct"], lane["first_success"]) == (3, 2, 1, 2)
+    assert rows[("right_turn", "approach")]["first_success"] is None
+    assert rows[("left_turn", "curve")]["n"] == 0 and rows[("left_turn", "curve")]["left_out"]
+    assert rows[("right_turn", "curve_exit")]["n"] == 0           # not run yet: an empty row
+    page = write_results(st, reports=False).read_text()
+    block = page.split("## Placement")[1]
+    assert "| right_turn | curve_lane | 3 | 66.7 [" in block
+    assert (tmp_path / "results" / "figures" / "placement.png").stat().st_size > 5_000
