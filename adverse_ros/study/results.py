@@ -38,6 +38,7 @@ def collect(study: Study) -> dict:
     folders = {s.name: study.folder(s) for s in study.specs}
     rot = tables.rotations(data)
     out = {"fig4": tables.fig4(data), "table3": tables.table3(data),
+           "table3_lane": tables.table3(data, "table3_lane"),
            "fig6": tables.fig6_curves(data), "fig6_summary": tables.fig6_summary(data),
            "fig6_lane": tables.fig6_lane_curves(data),
            "fig6_lane_summary": tables.fig6_lane_summary(data),
@@ -202,6 +203,11 @@ def _blocks(t: dict, fig, town: str) -> dict[str, list[str]]:
                                         ("role", "episode"), ("index", "attack"),
                                         ("class", "class"), ("objective", "steering sum"),
                                         ("objective_name", "objective")])],
+        "table3_lane": [f"## Table III's lane-follow rows at a budget where BO works ({town}, "
+                        "clear noon)", "",
+                        md_table(_class_view(t["table3_lane"], ["scenario", "objective"]),
+                                 [("scenario", "scenario"), ("objective", "objective"),
+                                  *CLASS_COLUMNS])],
         "fig6": [f"## Fig. 6: grid vs random vs BO ({town} intersection_right, junction_turn, "
                  "two_lines, abs_steer_diff)", fig("fig6"),
                  md_table(t["fig6_summary"], [

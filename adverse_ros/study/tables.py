@@ -211,11 +211,12 @@ def driving_scores(data: dict[str, Loaded]) -> list[dict]:
     return rows
 
 
-def table3(data: dict[str, Loaded]) -> list[dict]:
-    """One row per driver x scenario x objective: its campaigns (one per weather) pooled;
-    ``baseline`` names each weather's clean class, ``left_out`` the weathers left out."""
+def table3(data: dict[str, Loaded], section: str = "table3") -> list[dict]:
+    """One row per driver x scenario x objective of ``section`` (table3, table3_lane): its
+    campaigns (one per weather) pooled; ``baseline`` names each weather's clean class,
+    ``left_out`` the weathers left out."""
     cells: dict[tuple, list[Loaded]] = {}
-    for d in _section(data, "table3"):
+    for d in _section(data, section):
         cells.setdefault((d.spec.config.driver, d.spec.config.scenario, d.spec.tag), []).append(d)
     return [{"driver": driver, "scenario": scenario, "objective": tag,
              "objective_name": ds[0].spec.config.objective, "town": ds[0].spec.config.town,

@@ -556,3 +556,15 @@ def test_placement_rows_page_and_figure_per_region(tmp_path):
     block = page.split("## Placement")[1]
     assert "| right_turn | curve_lane | 3 | 66.7 [" in block
     assert (tmp_path / "results" / "figures" / "placement.png").stat().st_size > 5_000
+
+
+def test_table3_lane_rows_and_page_block(tmp_path):
+    meta = {"study": "paper", "scale": 0.02, "drivers": ["cil"], "sections": ["table3_lane"]}
+    st = Study.open(tmp_path, paper_plan(0.02, ("cil",), ("table3_lane",)), meta)
+    fill(st, "table3_lane-cil-right_turn-path_deviation",
+         [([1, 2, 3, 4], "collision"), ([5, 6, 7, 8], "safe")])
+    rows = {(r["scenario"], r["objective"]): r for r in collect(st)["table3_lane"]}
+    assert len(rows) == 9 and rows[("right_turn", "path_deviation")]["successes"] == 1
+    assert rows[("left_turn", "steer_sum")]["n"] == 0
+    block = write_results(st, reports=False).read_text().split("## Table III's lane-follow")[1]
+    assert "| right_turn | path_deviation | 2 | 50.0 [" in block
