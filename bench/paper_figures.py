@@ -48,11 +48,13 @@ def complete(runs: Path, driver: str):
 
 def fig6_data(runs: Path, driver: str) -> dict:
     """(town, driver) -> scenario -> optimizer -> seed -> counts (with the distinct-success
-    curve), for the two_lines abs_steer_diff campaigns of 100 attacks."""
+    curve), for the two_lines abs_steer_diff campaigns of 100 attacks at the scenario's own
+    region in clear noon."""
     out: dict = {}
     for cfg, attacks in complete(runs, driver):
         if cfg["pattern_family"] != "two_lines" or cfg["objective"] != "abs_steer_diff" or \
-                cfg["budget"] != 100 or cfg["optimizer"] not in OPTIMIZERS:
+                cfg["budget"] != 100 or cfg["optimizer"] not in OPTIMIZERS or \
+                cfg.get("region", "") or cfg["weather"] != "clear_noon":
             continue
         counts = {**run_counts(attacks), "curve": list(unique_successes(attacks))}
         out.setdefault((cfg["town"], cfg["driver"]), {}).setdefault(cfg["scenario"], {}) \
