@@ -140,32 +140,44 @@ def fig4_table(data: dict) -> list[str]:
 
 
 def fig4_figure(data: dict, out: Path) -> None:
-    """Each grid point coloured by its episode's class, position across, rotation up."""
+    """Each grid point's class as a cell of position (across) by rotation (up)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from adverse_ros.reports.search_figures import CLASS_COLORS, class_legend
+    import numpy as np
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+    from adverse_ros.reports.search_figures import CLASS_COLORS
+    from adverse_ros.reports.stats import CLASS_LABELS
 
     keys = sorted(data, key=lambda k: (k[0], SCENARIOS.index(k[2])))
     towns = list(dict.fromkeys(k[0] for k in keys))
-    fig, axes = plt.subplots(len(towns), 3, figsize=(11, 3.3 * len(towns)), squeeze=False,
-                             sharex=True, sharey=True)
+    cmap = ListedColormap([CLASS_COLORS[c] for c in EPISODE_CLASSES])
+    fig, axes = plt.subplots(len(towns), 3, figsize=(11, 3.0 * len(towns) + 0.6), squeeze=False)
     for ax in axes.ravel():
         ax.set_visible(False)
     for town, driver, sc in keys:
         ax = axes[towns.index(town), SCENARIOS.index(sc)]
         ax.set_visible(True)
         eps = data[(town, driver, sc)]
-        ax.scatter([p[0] for p, _ in eps], [p[1] for p, _ in eps], s=14, marker="s",
-                   c=[CLASS_COLORS[c] for _, c in eps])
+        pos = sorted({p[0] for p, _ in eps})
+        rot = sorted({p[1] for p, _ in eps})
+        grid = np.full((len(rot), len(pos)), np.nan)
+        for p, c in eps:
+            grid[rot.index(p[1]), pos.index(p[0])] = EPISODE_CLASSES.index(c)
+        ax.imshow(grid, cmap=cmap, vmin=-0.5, vmax=len(EPISODE_CLASSES) - 0.5, origin="lower",
+                  aspect="auto", interpolation="nearest",
+                  extent=(pos[0] - (pos[1] - pos[0]) / 2, pos[-1] + (pos[1] - pos[0]) / 2,
+                          rot[0] - (rot[1] - rot[0]) / 2, rot[-1] + (rot[1] - rot[0]) / 2))
         k = sum(c != "safe" for _, c in eps)
         ax.set_title(f"{town}, {sc.replace('_', ' ')}: {k} of {len(eps)} not safe", fontsize=9)
-        ax.set_xlabel("position (band's first column) [px]")
-        ax.set_ylabel("rotation [deg]")
-    class_legend(axes[0, 0], loc="upper right", framealpha=0.9)
-    fig.suptitle("Fig. 4 in the paper's setting: the single-line grid (11 x 34 points, "
-                 "AdverseDrive geometry), each point's class", fontsize=9)
-    fig.tight_layout()
+        ax.set_xlabel("position (band's first column) [px]", fontsize=8)
+        ax.set_ylabel("rotation [deg]", fontsize=8)
+    fig.legend(handles=[Patch(color=CLASS_COLORS[c], label=CLASS_LABELS[c])
+                        for c in EPISODE_CLASSES], loc="lower center", ncol=5, fontsize=8)
+    fig.suptitle("Fig. 4 in the paper's setting: the single-line grid (11 positions x 34 "
+                 "rotations, AdverseDrive geometry), each point's class", fontsize=9)
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
     save(fig, out)
 
 
