@@ -167,9 +167,11 @@ def placement_figure(rows: list[dict]):
                 ax.errorbar(x, r["success_pct"], yerr=_bar_err(
                     r["success_pct"], r["success_lo"], r["success_hi"]), color="k", capsize=2,
                             lw=0.8)
+                ax.text(x, r["success_hi"] + 2, f"{r['successes']}/{r['n']}", ha="center",
+                        va="bottom", fontsize=6, rotation=90)
         ax.set_xticks(range(len(places)), [p.replace("_", " ") for p in places], fontsize=8)
         ax.set_title(sc.replace("_", " "), fontsize=9)
-        ax.set_ylim(0, 105)
+        ax.set_ylim(0, 118)
         ax.grid(axis="y", alpha=0.3)
     axes[0][0].set_ylabel("% of attacks not safe")
     axes[0][0].legend(fontsize=8, loc="upper left")
