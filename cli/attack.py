@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import sys
-from dataclasses import replace
 from pathlib import Path
 
 from adverse_ros.attack.config import ACQUISITIONS, HIJACK_COMMANDS, OPTIMIZERS
@@ -36,9 +35,10 @@ def add_arguments(a) -> None:
     a.add_argument("--acquisition", type=choice("acquisition", tuple(ACQUISITIONS)), default=None,
                    help="BO's acquisition: qlogei (default), qlogei_fewer, qlogei_cheap (fewer "
                         "restarts and samples), logei (analytic; pending points believed)")
-    a.add_argument("--grid-resolution", type=grid_levels, default=5,
-                   help="grid levels for every parameter (5), or one per parameter in the "
-                        "family's order (single_line 11x34: position x rotation)")
+    a.add_argument("--grid-resolution", type=grid_levels, default=None,
+                   help="grid levels for every parameter (default 5), or one per parameter in "
+                        "the family's order (single_line 11x34: position x rotation); a "
+                        "campaign folder keeps its own")
     a.add_argument("--hijack-command", type=choice("hijack command", tuple(HIJACK_COMMANDS)),
                    default="left")
     a.add_argument("--out", default=None, help="campaign folder (default runs/<scenario>-...)")
@@ -71,6 +71,7 @@ def run(args) -> int:
     from adverse_ros.drivers.registry import EXTERNAL
     from adverse_ros.recording.traces import trace_from_bag
     from adverse_ros.reports import attack_view, build_report, trajectories
+    from adverse_ros.world.regions import ANY, check_region, regions_of
     from adverse_ros.world.towns import load_town
     from cli.pools import open_pool
     from cli.workers import WorkerSpec
@@ -82,19 +83,20 @@ def run(args) -> int:
     if parallel and args.foxglove is not None:
         raise UsageError("--foxglove shows one graph: use it with --workers 1")
 
+    region = check_region(args.scenario, args.region or "", allow_any=True)
+    region = regions_of(args.scenario)[0] if region == ANY else region
+    out = args.out or f"runs/{args.town}-{args.scenario}-{region}-{args.driver}-" \
+                      f"{args.pattern_family}-{args.objective}-{args.optimizer}-s{args.seed}"
     cfg = AttackConfig(scenario=args.scenario, town=args.town, weather=args.weather,
                        driver=args.driver, pattern_family=args.pattern_family,
                        n_lines=args.n_lines, objective=args.objective, optimizer=args.optimizer,
-                       budget=args.budget, warmup=args.warmup,
-                       grid_resolution=args.grid_resolution, seed=args.seed,
+                       budget=args.budget, warmup=args.warmup, seed=args.seed,
                        hijack_command=args.hijack_command, region=args.region or "",
-                       patch_m=args.patch_m, allow_unsafe_baseline=args.allow_unsafe_baseline)
-    region = args.region or cfg.regions[0]
-    out = args.out or f"runs/{args.town}-{args.scenario}-{region}-{args.driver}-" \
-                      f"{args.pattern_family}-{args.objective}-{args.optimizer}-s{args.seed}"
-    cfg = replace(cfg, **kept_or_default(out, geometry=args.geometry,
+                       patch_m=args.patch_m, allow_unsafe_baseline=args.allow_unsafe_baseline,
+                       **kept_or_default(out, geometry=args.geometry,
                                          objective_window=args.objective_window,
-                                         acquisition=args.acquisition))
+                                         acquisition=args.acquisition,
+                                         grid_resolution=args.grid_resolution))
     spec = WorkerSpec(cfg, args.driver_timeout, args.verbose, args.foxglove)
     print(f"campaign folder {out} (rerun the same command to resume)", file=sys.stderr)
     with open_pool(spec, args.workers or (None if args.ray else 1), args.ray) as pool:
