@@ -130,8 +130,8 @@ def pooled(runs: dict[int, dict]) -> tuple[int, int]:
 
 def report(data: dict[str, dict[str, dict[int, dict]]]) -> list[str]:
     """One cell's table: a row per scenario and setting."""
-    lines = [f"{'scenario':<12} {'setting':<35} {'seeds':<6} {'successes per seed':<21} "
-             f"{'distinct per seed':<19} {'first success':<15} pooled % not safe [95 %]"
+    lines = [f"{'scenario':<12} {'setting':<35} {'seeds':<10} {'successes per seed':<36} "
+             f"{'distinct per seed':<20} {'first success':<16} pooled % not safe [95 %]"
              f"   paper % not safe"]
     for sc in SCENARIOS:
         paper = 100.0 - PAPER_TABLE3_SAFE["abs_steer_diff"][sc]
@@ -146,8 +146,8 @@ def report(data: dict[str, dict[str, dict[int, dict]]]) -> list[str]:
             distinct = " ".join(str(r[s]["distinct"]) for s in seeds)
             first = " ".join("-" if r[s]["first"] is None else str(r[s]["first"]) for s in seeds)
             lines.append(
-                f"{sc:<12} {name:<35} {' '.join(map(str, seeds)):<6} {per:<21} {distinct:<19} "
-                f"{first:<15} {100 * k / n:5.1f} [{100 * lo:4.1f}, {100 * hi:5.1f}] ({k}/{n})"
+                f"{sc:<12} {name:<35} {' '.join(map(str, seeds)):<10} {per:<36} {distinct:<20} "
+                f"{first:<16} {100 * k / n:5.1f} [{100 * lo:4.1f}, {100 * hi:5.1f}] ({k}/{n})"
                 f"   {paper:5.1f}")
     return lines
 
