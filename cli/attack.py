@@ -71,7 +71,7 @@ def run(args) -> int:
     from adverse_ros.drivers.registry import EXTERNAL
     from adverse_ros.recording.traces import trace_from_bag
     from adverse_ros.reports import attack_view, build_report, trajectories
-    from adverse_ros.world.regions import ANY, check_region, regions_of
+    from adverse_ros.world.regions import regions_of
     from adverse_ros.world.towns import load_town
     from cli.pools import open_pool
     from cli.workers import WorkerSpec
@@ -83,8 +83,7 @@ def run(args) -> int:
     if parallel and args.foxglove is not None:
         raise UsageError("--foxglove shows one graph: use it with --workers 1")
 
-    region = check_region(args.scenario, args.region or "", allow_any=True)
-    region = regions_of(args.scenario)[0] if region == ANY else region
+    region = args.region or regions_of(args.scenario)[0]      # the folder name's
     out = args.out or f"runs/{args.town}-{args.scenario}-{region}-{args.driver}-" \
                       f"{args.pattern_family}-{args.objective}-{args.optimizer}-s{args.seed}"
     cfg = AttackConfig(scenario=args.scenario, town=args.town, weather=args.weather,
