@@ -139,7 +139,7 @@ def _search_panel(ax, curves: list[dict], warmup: int | None, order: list[str]) 
             ax.fill_between(x, stack.min(0), stack.max(0), color=f"C{k}", alpha=0.2, lw=0)
     if warmup:
         ax.axvline(warmup + 0.5, color="0.3", ls="--", lw=1)
-        ax.text(warmup + 1, 0.93, "BO warm-up ends", fontsize=7,
+        ax.text(warmup + 1, 0.55, "BO warm-up ends", fontsize=7,
                 transform=ax.get_xaxis_transform())
     ax.set_xlabel("attack episode")
     ax.grid(alpha=0.3)
