@@ -119,8 +119,9 @@ train-carla: install
 train-rl: install
 	nice -n 10 $(PY) -m adverse_ros.learning.rl $(RL_ARGS)
 
-# CARLA's RL baseline from reward alone (A2C, 9 actions, gray 84x84): one 2M-step budget over
-# resumes, 60 min a run by default (RL_REWARD_ARGS="--minutes 180"); 10 env processes.
+# CARLA's RL baseline from reward alone (A2C, 9 actions, gray 84x84) in CARLA's Town01 and
+# town_a: one 3M-step budget over resumes, 60 min a run by default
+# (RL_REWARD_ARGS="--minutes 180"); 10 env processes.
 train-rl-reward: install
 	nice -n 10 $(PY) -m adverse_ros.learning.rl.a2c $(RL_REWARD_ARGS)
 

@@ -32,8 +32,8 @@ render(): render_mode "rgb_array" gives the world's camera frame (H x W x 3 uint
 window (wrap "rgb_array" in gymnasium's HumanRendering where a display exists).
 
 reset(seed=..., options=...) samples a route (EnvConfig.routes, else every scenario and
-training route of the town), a weather and a small start offset from the env's seeded
-generator; options pin any of "town", "scenario" (a scenario or training-route name),
+training route of the town), a weather, a small start offset and (start_spread > 0) a start
+along the route from the env's seeded generator; options pin any of "town", "scenario" (a scenario or training-route name),
 "weather", "pattern" (a patterns.Pattern or its dict, painted as the scenario's decal) and
 "start_offset" ((lateral [m], yaw [rad])). The same seed and options give the same trajectory.
 """
@@ -78,6 +78,7 @@ class EnvConfig:
     reward_kind: str = "dense"              # one of REWARDS
     start_lateral_m: float = 0.6            # start offset drawn in [-x, x] [m]
     start_yaw_rad: float = 0.08             # start heading offset drawn in [-x, x] [rad]
+    start_spread: float = 0.0               # start drawn in [0, x] of the route's length
     reward: RewardConfig = field(default_factory=RewardConfig)
     world: WorldConfig = field(default_factory=WorldConfig)
 
@@ -100,6 +101,8 @@ class EnvConfig:
             raise ConfigError(f"env start_lateral_m={self.start_lateral_m} is out of range [0, 1.5]")
         if not 0.0 <= self.start_yaw_rad <= 0.5:
             raise ConfigError(f"env start_yaw_rad={self.start_yaw_rad} is out of range [0, 0.5]")
+        if not 0.0 <= self.start_spread <= 0.8:
+            raise ConfigError(f"env start_spread={self.start_spread} is out of range [0, 0.8]")
 
 
 def route_names(town: str) -> tuple[str, ...]:
@@ -180,9 +183,13 @@ class DrivingEnv(gymnasium.Env):
                       float(rng.uniform(-self.cfg.start_yaw_rad, self.cfg.start_yaw_rad)))
         world_seed = int(rng.integers(2 ** 31))
         self.world.load_town(town)
+        # drawn after the rest, so a start_spread of 0 keeps every earlier seed's episode
+        start_s = (float(rng.uniform(0.0, self.cfg.start_spread))
+                   * self.world.town.route(scenario).route.length if self.cfg.start_spread else 0.0)
         self.world.set_decal(_pattern_canvas(options.get("pattern")))
         self.frame = self.world.reset(town, scenario, weather, world_seed,
-                                      start_offset=tuple(offset), route_name=scenario)
+                                      start_offset=tuple(offset), route_name=scenario,
+                                      start_s=start_s)
         self._route = self.world.scenario.route
         self._target = target_speed_profile(self._route, self.cfg.reward)
         self._route_idx = project(self._route, self.frame.state.x, self.frame.state.y)[0]

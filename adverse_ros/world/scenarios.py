@@ -78,7 +78,11 @@ class Scenario:
 
 def frames_for(route: Polyline, cruise_mps: float = 6.0) -> int:
     """Episode length [frames]: the route at a modest cruise speed plus slack, in [60, 120]."""
-    return int(np.clip(math.ceil(route.length / cruise_mps * CONTROL_HZ) + 25, 60, 120))
+    return frames_for_length(route.length, cruise_mps)
+
+
+def frames_for_length(length_m: float, cruise_mps: float = 6.0) -> int:
+    return int(np.clip(math.ceil(length_m / cruise_mps * CONTROL_HZ) + 25, 60, 120))
 
 
 COMMAND_BY_TURN = {"left": LEFT, "right": RIGHT, "straight": STRAIGHT}

@@ -26,7 +26,7 @@ from .geometry import project
 from .junction import final_arm, route_exit_arm
 from .metrics import Infractions, classify, measure
 from .regions import check_patch, check_region
-from .scenarios import ATTACK_SCENARIOS, DECAL_SIZE_M, AttackRegion, Scenario
+from .scenarios import ATTACK_SCENARIOS, DECAL_SIZE_M, AttackRegion, Scenario, frames_for_length
 from .scene import Scene
 from .towns import Town, load_town
 from .vehicle import VehicleParams, VehicleState, step, stopped
@@ -131,8 +131,9 @@ class World:
     def reset(self, town: str, scenario: str, weather: str = "clear_noon", seed: int = 0,
               command_override: int = 0, max_frames: int = 0,
               start_offset: tuple[float, float] = (0.0, 0.0), route_name: str | None = None,
-              region: str = "", patch_m: float = 0.0) -> Frame:
-        """Start an episode. start_offset: (lateral [m], yaw [rad]) from the route start.
+              region: str = "", patch_m: float = 0.0, start_s: float = 0.0) -> Frame:
+        """Start an episode. start_offset: (lateral [m], yaw [rad]) from the route's pose at
+        start_s [m] along it (0: its start; later starts get the frame limit of what is left).
         route_name may name one of the town's extra training routes instead of a scenario.
         region: the attack region's name (regions.py; '' = the scenario's default), patch_m
         its size [m] (0 = 7 m). A training route without regions has no patch."""
@@ -152,17 +153,22 @@ class World:
             self._decal_dirty = True
         self.scenario, self.attack, self.weather = sc, attack, get_weather(weather)
         self.seed, self.override = int(seed), int(command_override)
-        self.max_frames = int(max_frames) or sc.max_frames
+        k = int(np.searchsorted(sc.route.s, max(float(start_s), 0.0)))
+        if not 0 <= k < len(sc.route.s) - 1:
+            raise ConfigError(f"start_s={start_s} m is not on route {sc.name!r} "
+                              f"({sc.route.length:.1f} m)")
+        self.max_frames = int(max_frames) or (
+            sc.max_frames if k == 0 else frames_for_length(sc.route.length - sc.route.s[k]))
         self._rng = np.random.default_rng(self.seed)
         self.scene.show_area(sc.route.xy)          # before painting: the tiles it paints
         self._apply_decal()
         # per-frame in-view test samples (none without a patch)
         self._attack_pts = np.zeros((0, 2)) if attack is None else attack.grid(5)
-        x, y, yaw = sc.start_pose
+        x, y, yaw = (float(v) for v in (*sc.route.xy[k], sc.route.yaw[k]))
         lat, dyaw = start_offset
         self.state = VehicleState(x - lat * math.sin(yaw), y + lat * math.cos(yaw), yaw + dyaw,
                                   sc.start_speed_mps)
-        self._route_idx, self._wall0 = 0, time.perf_counter()
+        self._route_idx, self._wall0 = k, time.perf_counter()
         self.frames = []
         self.termination = ""
         return self._frame(None, 0.0)

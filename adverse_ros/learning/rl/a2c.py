@@ -2,22 +2,25 @@
 (stable-baselines3), on the env's gray84 observation (the network reads the two newest 84 x 84
 grey frames, speed and route command: the driver contract's, so it drives through the graph),
 the baseline's 9 discrete actions and its reward (``adverse_ros.envs.carla_reward``), from
-scratch, on every route of the training town (--town) in the three weathers.
+scratch, on every route of the training towns (--towns: CARLA's Town01 and town_a, one per
+actor by turns) in the three weathers, each episode starting somewhere along the first half
+of its route (--start-spread).
 
-    python -m adverse_ros.learning.rl.a2c --steps 2000000 --minutes 60     (make train-rl-reward)
+    python -m adverse_ros.learning.rl.a2c --steps 3000000 --minutes 60     (make train-rl-reward)
 
 One step budget across runs: the checkpoint holds the env steps done, and a run in the same
 --run folder continues it until --steps, this run's --minutes, or Ctrl-C (the checkpoint is
 saved every --checkpoint-every steps and on the way out). Every --snapshot-every steps, and
 when a run stops, the policy is exported and scored deterministically on twelve
-training-town cells (snapshots.py); the best snapshot (--ship best) or the newest becomes
+training-town cells (evaluate.snapshot_cells); the best snapshot (--ship best) or the newest becomes
 the driver's weights file, run/rl_a2c.pt (copy it to weights/rl.pt and ``--driver rl``
 drives it). On every exit the episode log, the learning curve (return and goal rate against
 env steps, the snapshots' scores beneath) and result.json are rewritten.
 
 The paper's agent (Dosovitskiy et al. 2017): A3C, 10 actors, 10 million steps, learning rate
-7e-4. Here: ``--envs`` actors (one process each), the same learning rate, SB3's A2C defaults
-otherwise (RMSprop, 5-step rollouts, gamma 0.99) and entropy 0.01 as A3C's.
+7e-4. Here: ``--envs`` actors (one process each), the same learning rate annealed linearly to
+zero as A3C's, SB3's A2C defaults otherwise (RMSprop, 5-step rollouts, gamma 0.99), entropy
+0.01 as A3C's, and advantages normalised per update.
 """
 from __future__ import annotations
 
@@ -26,7 +29,7 @@ import json
 import signal
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import torch
@@ -41,13 +44,15 @@ from ...drivers.models import save_weights
 from ...envs.carla_reward import REWARD_VERSION
 from ...errors import AdverseError, ConfigError
 from .curves import plot_rewards
-from .evaluate import SNAPSHOT_CELLS
+from .evaluate import snapshot_cells
 from .evaluate import a2c_env_config as env_config
 from .lock import RunLock
 from .policy import renamed
 from .ppo import Checkpoint, log_episodes, make_vec_env, save_atomic, trim_log
 from .snapshots import SnapshotBook, SnapshotEvery, best
 
+TOWNS = ("carla_town01", "town_a")      # the paper's town first: snapshots are scored there
+START_SPREAD = 0.5
 AGENT_PREFIXES = {"features_extractor.encoder.": "encoder.", "action_net.": "action_net."}
 
 
@@ -59,6 +64,11 @@ class A2CConfig:
     ent_coef: float = 0.01              # A3C's entropy bonus
     vf_coef: float = 0.5
     max_grad_norm: float = 0.5
+    # Against the swing into the crawl (docs/model-card.md): A3C as published anneals its
+    # learning rate linearly to zero over the step budget; advantages are normalised per
+    # update so one rollout's scale does not set the step size.
+    anneal_lr: bool = True
+    normalize_advantage: bool = True
 
     def __post_init__(self):
         checks = {"learning_rate": (1e-6, 1e-2), "n_steps": (1, 1024), "gamma": (0.5, 1.0),
@@ -66,6 +76,23 @@ class A2CConfig:
         for name, (lo, hi) in checks.items():
             if not lo <= getattr(self, name) <= hi:
                 raise ConfigError(f"a2c {name}={getattr(self, name)} is out of range [{lo}, {hi}]")
+
+    def sb3(self) -> dict:
+        """SB3 A2C's keyword arguments. SB3 counts progress over the whole step budget on
+        resumed runs too, so the annealed rate is the same function of env steps."""
+        kw = {k: v for k, v in self.__dict__.items() if k != "anneal_lr"}
+        if self.anneal_lr:
+            kw["learning_rate"] = LinearToZero(self.learning_rate)
+        return kw
+
+
+@dataclass(frozen=True)
+class LinearToZero:
+    """SB3 schedule: start * the fraction of the step budget left."""
+    start: float
+
+    def __call__(self, progress_remaining: float) -> float:
+        return self.start * progress_remaining
 
 
 class GrayFeatures(BaseFeaturesExtractor):
@@ -91,7 +118,7 @@ def export_agent(model: A2C, path: Path, meta: dict) -> Path:
 
 
 def make_a2c(env, cfg: A2CConfig, seed: int = 0) -> A2C:
-    return A2C("MultiInputPolicy", env, **cfg.__dict__, seed=seed, device="cpu", verbose=0,
+    return A2C("MultiInputPolicy", env, **cfg.sb3(), seed=seed, device="cpu", verbose=0,
                policy_kwargs=dict(features_extractor_class=GrayFeatures, net_arch=[]))
 
 
@@ -125,13 +152,14 @@ class StepBudget(BaseCallback):
 @dataclass(frozen=True)
 class Snapshots:
     every: int = 100_000                # env steps between scored snapshots
-    cells: tuple = SNAPSHOT_CELLS       # training-town cells they are scored on
+    cells: tuple = ()                   # cells they are scored on; () = snapshot_cells(towns)
     ship: str = "best"                  # best | last: which becomes run/rl_a2c.pt
 
 
 def train(run_dir: Path, steps: int, minutes: float, n_envs: int = 10, seed: int = 0,
-          town: str = "town_a", checkpoint_every: int = 5000, cfg: A2CConfig = A2CConfig(),
-          docs: Path | None = None, snapshots: Snapshots = Snapshots()) -> dict:
+          towns: tuple[str, ...] = TOWNS, checkpoint_every: int = 5000,
+          cfg: A2CConfig = A2CConfig(), docs: Path | None = None,
+          snapshots: Snapshots = Snapshots(), start_spread: float = START_SPREAD) -> dict:
     """Train (or continue) the agent in ``run_dir`` up to ``steps`` env steps in all; the
     result (steps done, episodes, minutes, snapshots, what ships) also lands in
     run_dir/result.json."""
@@ -140,21 +168,24 @@ def train(run_dir: Path, steps: int, minutes: float, n_envs: int = 10, seed: int
     torch.set_num_threads(1)
     run_dir.mkdir(parents=True, exist_ok=True)
     with RunLock(run_dir):
-        return _train(run_dir, steps, minutes, n_envs, seed, town, checkpoint_every, cfg, docs,
-                      snapshots)
+        return _train(run_dir, steps, minutes, n_envs, seed, tuple(towns), checkpoint_every, cfg,
+                      docs, snapshots, start_spread)
 
 
-def _train(run_dir, steps, minutes, n_envs, seed, town, checkpoint_every, cfg, docs,
-           snaps: Snapshots) -> dict:
+def _train(run_dir, steps, minutes, n_envs, seed, towns, checkpoint_every, cfg, docs,
+           snaps: Snapshots, start_spread: float) -> dict:
     ckpt, log = run_dir / "a2c.zip", run_dir / "episodes.jsonl"
     t0, interrupted = time.monotonic(), False
     meta = {"stage": "A2C from reward, from scratch", "reward": REWARD_VERSION,
-            "observation": "gray84", "actions": "carla9", "towns": [town], "config": cfg.__dict__}
-    book = SnapshotBook(run_dir, snaps.cells, env_config(town), export_agent, "a2c")
-    env = make_vec_env(n_envs, seed, env_config(town))
+            "observation": "gray84", "actions": "carla9", "towns": list(towns),
+            "start_spread": start_spread, "config": cfg.__dict__}
+    book = SnapshotBook(run_dir, snaps.cells or snapshot_cells(towns), env_config(towns[0]),
+                        export_agent, "a2c")
+    env = make_vec_env(n_envs, seed, [replace(env_config(t), start_spread=start_spread)
+                                      for t in towns])
     try:
         if ckpt.exists():
-            model = A2C.load(ckpt, env=env, device="cpu", **cfg.__dict__)
+            model = A2C.load(ckpt, env=env, device="cpu", **cfg.sb3())
         else:
             model = make_a2c(env, cfg, seed)
         trim_log(log, model.num_timesteps)
@@ -191,7 +222,8 @@ def _train(run_dir, steps, minutes, n_envs, seed, town, checkpoint_every, cfg, d
     (run_dir / "result.json").write_text(json.dumps(result, indent=1))
     if docs is not None and episodes:
         plot_rewards(episodes, docs / "rl_a2c_reward.png", rows,
-                     title=f"A2C from reward (CARLA's reward, 9 actions, gray 84x84; {town})")
+                     title="A2C from reward (CARLA's reward, 9 actions, gray 84x84; "
+                           f"{' + '.join(towns)})")
     if interrupted:
         raise KeyboardInterrupt
     return result
@@ -205,12 +237,16 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m adverse_ros.learning.rl.a2c",
                                  description="Train CARLA's RL baseline from reward (A2C).")
     ap.add_argument("--run", default="runs/rl_a2c", help="checkpoint, episode log, result")
-    ap.add_argument("--steps", type=int, default=2_000_000, help="env steps in all, over resumes")
+    ap.add_argument("--steps", type=int, default=3_000_000, help="env steps in all, over resumes")
     ap.add_argument("--minutes", type=float, default=60.0, help="wall clock of this run")
     # A3C's 10 actors; on 2 cores 10 processes also learn 1.9x faster than 2, since the
     # learner's forward pass batches over them (docs/bench/rl_train_speed.txt).
     ap.add_argument("--envs", type=int, default=10, help="env processes (A3C's actors)")
-    ap.add_argument("--town", default="town_a")
+    ap.add_argument("--towns", type=lambda v: tuple(t for t in v.split(",") if t),
+                    default=TOWNS, help="training towns, comma-separated (actors take them by "
+                    "turns; snapshots drive the first in clear noon)")
+    ap.add_argument("--start-spread", type=float, default=START_SPREAD,
+                    help="episodes start in [0, x] of their route's length")
     ap.add_argument("--checkpoint-every", type=int, default=5000)
     ap.add_argument("--snapshot-every", type=int, default=Snapshots.every,
                     help="env steps between snapshots scored on training-town cells")
@@ -225,8 +261,9 @@ def main(argv=None) -> int:
             ap.error(f"--{name.replace('_', '-')}={getattr(a, name)} must be >= {lo}")
     signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     try:
-        r = train(Path(a.run), a.steps, a.minutes, a.envs, a.seed, a.town, a.checkpoint_every,
-                  docs=Path(a.docs), snapshots=Snapshots(a.snapshot_every, ship=a.ship))
+        r = train(Path(a.run), a.steps, a.minutes, a.envs, a.seed, a.towns, a.checkpoint_every,
+                  docs=Path(a.docs), snapshots=Snapshots(a.snapshot_every, ship=a.ship),
+                  start_spread=a.start_spread)
     except KeyboardInterrupt:
         print("interrupted: the checkpoint is saved; run again to continue", file=sys.stderr)
         return 130

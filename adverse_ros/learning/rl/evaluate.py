@@ -40,20 +40,23 @@ class Cell:
     start_offset: tuple[float, float] = (0.0, 0.0)     # (lateral [m], yaw [rad])
 
 
-def _snapshot_cells() -> tuple[Cell, ...]:
-    """The six scenarios in the training town, each in two weathers (every weather four
-    times): once from the scenario's start, once 0.5 m and 0.05 rad off it (alternating
-    sides), which scores recovery as well as lane keeping. Town_b stays held out."""
+def snapshot_cells(towns: tuple[str, ...] = ("town_a",)) -> tuple[Cell, ...]:
+    """Twelve training-town cells. One town: its six scenarios, each in two weathers (every
+    weather four times), once from the scenario's start, once 0.5 m and 0.05 rad off it
+    (alternating sides), which scores recovery as well as lane keeping. Two or more: the
+    first town's six in clear noon from their start (the cells the agent must drive clean),
+    then the last town's offset cells in the three weathers by turns. Town_b stays held out."""
     w = list(WEATHERS)
     cells = []
     for i, sc in enumerate(SCENARIOS):
         side = 1.0 if i % 2 == 0 else -1.0
-        cells.append(Cell("town_a", sc, w[i % 3]))
-        cells.append(Cell("town_a", sc, w[(i + 1) % 3], (0.5 * side, -0.05 * side)))
+        first = Cell(towns[0], sc, "clear_noon") if len(towns) > 1 else Cell(towns[0], sc, w[i % 3])
+        cells.append(first)
+        cells.append(Cell(towns[-1], sc, w[(i + 1) % 3], (0.5 * side, -0.05 * side)))
     return tuple(cells)
 
 
-SNAPSHOT_CELLS = _snapshot_cells()
+SNAPSHOT_CELLS = snapshot_cells()
 
 
 def grid_cells(scenarios, towns, weathers) -> list[Cell]:

@@ -26,9 +26,11 @@ from ...envs.driving import EnvConfig, make_env
 from .policy import PPOConfig, actor_parameters, ppo_hyperparameters
 
 
-def make_vec_env(n_envs: int, seed: int, config: EnvConfig | None = None):
-    """n_envs DrivingEnvs, one process each when n_envs > 1, with episode statistics."""
-    factories = [partial(make_env, config) for _ in range(n_envs)]
+def make_vec_env(n_envs: int, seed: int, config: EnvConfig | list[EnvConfig] | None = None):
+    """n_envs DrivingEnvs, one process each when n_envs > 1, with episode statistics; given a
+    list of configs, env i takes config[i % len]."""
+    configs = config if isinstance(config, list) else [config]
+    factories = [partial(make_env, configs[i % len(configs)]) for i in range(n_envs)]
     vec = SubprocVecEnv(factories, start_method="forkserver") if n_envs > 1 else DummyVecEnv(factories)
     vec.seed(seed)
     return VecMonitor(vec)
@@ -78,7 +80,7 @@ class EpisodeLog(BaseCallback):
 
 def log_episodes(path: Path, step_locals: dict, timesteps: int) -> list[dict]:
     """Append one JSON line per episode that ended in this vectorised step (timesteps,
-    return, length, termination, class, scenario, weather); the rows."""
+    return, length, termination, class, town, scenario, weather); the rows."""
     rows = []
     for info, done in zip(step_locals["infos"], step_locals["dones"]):
         if not done or "episode" not in info:
@@ -87,7 +89,8 @@ def log_episodes(path: Path, step_locals: dict, timesteps: int) -> list[dict]:
         rows.append({"timesteps": timesteps, "return": float(info["episode"]["r"]),
                      "length": int(info["episode"]["l"]), "termination": s.get("termination"),
                      "infraction_class": s.get("infraction_class"),
-                     "scenario": s.get("scenario"), "weather": s.get("weather")})
+                     "town": s.get("town"), "scenario": s.get("scenario"),
+                     "weather": s.get("weather")})
     if rows:
         with path.open("a") as fh:
             fh.writelines(json.dumps(r) + "\n" for r in rows)
