@@ -71,10 +71,6 @@ class Scenario:
                 return override or code
         return LANE_FOLLOW
 
-    @property
-    def start_pose(self) -> tuple[float, float, float]:
-        return float(self.route.xy[0, 0]), float(self.route.xy[0, 1]), float(self.route.yaw[0])
-
 
 def frames_for(route: Polyline, cruise_mps: float = 6.0) -> int:
     """Episode length [frames]: the route at a modest cruise speed plus slack, in [60, 120]."""
@@ -82,6 +78,7 @@ def frames_for(route: Polyline, cruise_mps: float = 6.0) -> int:
 
 
 def frames_for_length(length_m: float, cruise_mps: float = 6.0) -> int:
+    """Frames to drive length_m at cruise_mps plus slack, in [60, 120]."""
     return int(np.clip(math.ceil(length_m / cruise_mps * CONTROL_HZ) + 25, 60, 120))
 
 

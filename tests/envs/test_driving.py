@@ -200,3 +200,16 @@ def test_bad_options_and_config_fail_with_one_line(env):
         EnvConfig(start_lateral_m=3.0)
     with pytest.raises(ConfigError, match="step\\(\\) called without a running episode"):
         DrivingEnv().step(np.zeros(2, np.float32))
+
+
+def test_start_spread_draws_a_seeded_start_along_the_route():
+    env = DrivingEnv(EnvConfig(start_spread=0.8, routes=("straight",)))
+    try:
+        goal = lambda seed: env.reset(seed=seed)[1]["distance_to_goal_m"]  # noqa: E731
+        starts = [goal(s) for s in range(6)]
+        assert starts[2] == goal(2)                                 # seeded
+        assert max(starts) - min(starts) > 5.0                       # spread along the route
+    finally:
+        env.close()
+    with pytest.raises(ConfigError, match="start_spread"):
+        EnvConfig(start_spread=0.9)

@@ -127,3 +127,37 @@ def test_the_shipped_rl_weights_learned_from_reward_in_the_training_town_only():
     assert meta["reward"] == "carla-2017" and meta["env_steps"] >= 500_000
     assert not {"town_b", "town02"} & set(meta["towns"])      # the test towns never train
     assert isinstance(make_driver("rl"), A2CDriver)
+
+
+def test_the_learning_rate_anneals_to_zero_and_advantages_are_normalised(run):
+    from stable_baselines3 import A2C
+
+    from adverse_ros.learning.rl.a2c import A2CConfig, LinearToZero
+
+    kw = A2CConfig().sb3()
+    assert kw["learning_rate"] == LinearToZero(7e-4) and kw["normalize_advantage"] is True
+    assert "anneal_lr" not in kw and A2CConfig(anneal_lr=False).sb3()["learning_rate"] == 7e-4
+    folder, _ = run
+    model = A2C.load(folder / "a2c.zip", device="cpu")        # the schedule survives a resume
+    assert model.normalize_advantage is True
+    assert [model.lr_schedule(p) for p in (1.0, 0.25, 0.0)] == pytest.approx([7e-4, 1.75e-4, 0.0])
+
+
+def test_two_training_towns_split_the_actors_and_the_snapshot_cells():
+    from dataclasses import replace
+
+    from adverse_ros.learning.rl.evaluate import SNAPSHOT_CELLS, a2c_env_config, snapshot_cells
+    from adverse_ros.learning.rl.ppo import make_vec_env
+
+    cells = snapshot_cells(("carla_town01", "town_a"))
+    assert len(cells) == 12 and {c.town for c in SNAPSHOT_CELLS} == {"town_a"}
+    first = [c for c in cells if c.town == "carla_town01"]
+    assert len(first) == 6 and all(c.weather == "clear_noon" and c.start_offset == (0.0, 0.0)
+                                   for c in first)
+    assert all(c.start_offset != (0.0, 0.0) for c in cells if c.town == "town_a")
+    vec = make_vec_env(3, 0, [replace(a2c_env_config(t), start_spread=0.5) for t in ("town_a", "town_b")])
+    try:
+        assert [c.town for c in vec.get_attr("cfg")] == ["town_a", "town_b", "town_a"]
+        assert {c.start_spread for c in vec.get_attr("cfg")} == {0.5}
+    finally:
+        vec.close()

@@ -62,3 +62,17 @@ def test_bad_names_and_canvas_rejected(world):
         world.reset("town_z", "straight")
     with pytest.raises(ConfigError, match="200x200x4"):
         world.set_decal(np.zeros((10, 10, 4), np.uint8))
+
+
+def test_a_later_start_begins_on_the_route_with_the_frame_limit_of_what_is_left(world):
+    full = world.reset("town_a", "straight")
+    sc = world.scenario
+    later = world.reset("town_a", "straight", start_s=0.5 * sc.route.length)
+    k = int(np.searchsorted(sc.route.s, 0.5 * sc.route.length))
+    assert (later.state.x, later.state.y) == pytest.approx(tuple(sc.route.xy[k]))
+    assert later.state.yaw == pytest.approx(sc.route.yaw[k])
+    assert (full.state.x, full.state.y) == pytest.approx(tuple(sc.route.xy[0]))
+    assert world.max_frames < sc.max_frames
+    assert later.distance_to_goal_m < 0.6 * sc.route.length < full.distance_to_goal_m
+    with pytest.raises(ConfigError, match="start_s=.* is not on route 'straight'"):
+        world.reset("town_a", "straight", start_s=sc.route.length + 5.0)
