@@ -51,6 +51,7 @@ TEXTURE_VERSION = "2"              # bump when ground_colors changes, to refresh
 _PARKED = [0.0, 0.0, -50.0]        # where the ego collision box waits, under the ground
 SKY_DEPTH = 0.99999                # depth read back at or beyond this is sky
 TEXTURE_MB_PER_TEXEL = 2.25 / 512 ** 2  # [MB] RSS per loaded texel (measured, bench/decal.py)
+TILE_MB = TILE_TEXELS ** 2 * TEXTURE_MB_PER_TEXEL  # [MB] RSS of one loaded tile texture
 LAYERS = ("obstacles", "tiles", "grass")          # creation = draw order, cheapest first
 LEGACY_LAYERS = ("grass", "tiles", "obstacles")   # the order before (bench/render.py)
 GRASS_RGBA = (72 / 255, 104 / 255, 58 / 255, 1.0)
@@ -101,6 +102,30 @@ def _facade(color: tuple[int, int, int]) -> np.ndarray:
         img[30:80, x0 + 15:x0 + 17] = (200, 200, 200)
     img[120:128] = np.clip(np.asarray(color) * 0.7, 0, 255)
     return img
+
+
+def tile_grid(town: Town) -> list[tuple[float, float]]:
+    """The origins of the town's tiles that hold road or sidewalk, row by row."""
+    net = town.network
+    x0, y0, x1, y1 = net.bounds(margin_m=8.0)
+    return [(float(tx), float(ty))
+            for tx in np.arange(math.floor(x0 / TILE_M) * TILE_M, x1, TILE_M)
+            for ty in np.arange(math.floor(y0 / TILE_M) * TILE_M, y1, TILE_M)
+            if tile_has_ground(net, tx, ty, TILE_M)]
+
+
+def tiles_in_view(town: Town, grid, route_xy: np.ndarray) -> set[tuple[int, int]]:
+    """Grid indices of the tiles (origins ``grid``) within the town's view_m of a route."""
+    pts = np.asarray(route_xy)[::10]
+    reach = town.view_m + TILE_M * math.sqrt(0.5)
+    return {(round(tx / TILE_M), round(ty / TILE_M)) for tx, ty in grid
+            if np.hypot(pts[:, 0] - (tx + TILE_M / 2), pts[:, 1] - (ty + TILE_M / 2)).min() < reach}
+
+
+def view_texture_mb(town: Town, routes) -> float:
+    """[MB] of tile textures a client holds once it has shown every route of ``routes``."""
+    grid = tile_grid(town)
+    return TILE_MB * len(set().union(*(tiles_in_view(town, grid, xy) for xy in routes)))
 
 
 def _canvas_pixel(region: AttackRegion, xy: np.ndarray) -> np.ndarray:
@@ -178,18 +203,13 @@ class Scene:
         on its route alone. A town without view_m shows every tile all the time."""
         if not self.town.view_m:
             return
-        pts = np.asarray(route_xy)[::10]
-        reach = self.town.view_m + TILE_M * math.sqrt(0.5)
-        want = set()
+        want = tiles_in_view(self.town, self._tile_grid(), route_xy)
         for tx, ty in self._tile_grid():
-            d = np.hypot(pts[:, 0] - (tx + TILE_M / 2), pts[:, 1] - (ty + TILE_M / 2))
-            if d.min() < reach:
-                key = (round(tx / TILE_M), round(ty / TILE_M))
-                want.add(key)
-                if key not in self.tiles:
-                    self._add_tile((tx, ty))
-                    self.texture_loads += 1
-                    self.texture_mb += TILE_TEXELS ** 2 * TEXTURE_MB_PER_TEXEL
+            key = (round(tx / TILE_M), round(ty / TILE_M))
+            if key in want and key not in self.tiles:
+                self._add_tile((tx, ty))
+                self.texture_loads += 1
+                self.texture_mb += TILE_MB
         for key, t in self.tiles.items():
             if t.get("shown", True) != (key in want):
                 self.client.resetBasePositionAndOrientation(
@@ -221,14 +241,8 @@ class Scene:
         self._obstacle_r = np.array([o[4] for o in self.obstacles])
 
     def _tile_grid(self):
-        """The origins of the tiles that hold road or sidewalk, row by row."""
         if self._grid is None:
-            net = self.town.network
-            x0, y0, x1, y1 = net.bounds(margin_m=8.0)
-            self._grid = [(float(tx), float(ty))
-                          for tx in np.arange(math.floor(x0 / TILE_M) * TILE_M, x1, TILE_M)
-                          for ty in np.arange(math.floor(y0 / TILE_M) * TILE_M, y1, TILE_M)
-                          if tile_has_ground(net, tx, ty, TILE_M)]
+            self._grid = tile_grid(self.town)
         return self._grid
 
     def _tile_file(self, origin: tuple[float, float]) -> Path:

@@ -161,3 +161,23 @@ def test_two_training_towns_split_the_actors_and_the_snapshot_cells():
         assert {c.start_spread for c in vec.get_attr("cfg")} == {0.5}
     finally:
         vec.close()
+
+
+def test_a_town01_actor_shows_every_route_without_rebuilding_its_client():
+    from adverse_ros.envs.driving import route_names
+    from adverse_ros.learning.rl.a2c import actor_config
+    from adverse_ros.world.simulator import World, WorldConfig
+
+    cfg = actor_config("carla_town01", 0.5)
+    assert cfg.start_spread == 0.5 and cfg.world.max_texture_mb > WorldConfig.max_texture_mb
+    assert actor_config("town_a", 0.0).world == WorldConfig()        # a small town: as before
+    world = World(cfg.world)
+    try:
+        world.reset("carla_town01", "straight")
+        scene = world.scene
+        for name in route_names("carla_town01"):
+            world.reset("carla_town01", name, route_name=name)
+            assert world.scene is scene
+        assert scene.texture_mb <= cfg.world.max_texture_mb
+    finally:
+        world.close()

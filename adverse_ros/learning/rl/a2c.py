@@ -43,6 +43,10 @@ from ...drivers.a2c import A2CAgent, GrayEncoder, load_agent
 from ...drivers.models import save_weights
 from ...envs.carla_reward import REWARD_VERSION
 from ...errors import AdverseError, ConfigError
+from ...envs.driving import EnvConfig, route_names
+from ...world.scene import view_texture_mb
+from ...world.simulator import WorldConfig
+from ...world.towns import load_town
 from .curves import plot_rewards
 from .evaluate import snapshot_cells
 from .evaluate import a2c_env_config as env_config
@@ -122,6 +126,17 @@ def make_a2c(env, cfg: A2CConfig, seed: int = 0) -> A2C:
                policy_kwargs=dict(features_extractor_class=GrayFeatures, net_arch=[]))
 
 
+def actor_config(town: str, start_spread: float) -> EnvConfig:
+    """An actor's env: its texture cap a quarter above what the town's routes show, so it
+    never rebuilds its pybullet client. Town01's fifteen routes show 224 tiles (504 MB):
+    under WorldConfig's 300 MB an actor rebuilt every ~5 episodes, 1-2 s that stalled all
+    the actors (75 steps/s with ten against 174 with the cap)."""
+    t = load_town(town)
+    need = view_texture_mb(t, [t.route(r).route.xy for r in route_names(town)])
+    world = WorldConfig(max_texture_mb=max(WorldConfig.max_texture_mb, 1.25 * need))
+    return replace(env_config(town), start_spread=start_spread, world=world)
+
+
 class StepBudget(BaseCallback):
     """A progress bar over the whole step budget (resumed runs start part-way), the episode
     log, and a stop at the budget or the wall-clock deadline."""
@@ -181,8 +196,7 @@ def _train(run_dir, steps, minutes, n_envs, seed, towns, checkpoint_every, cfg, 
             "start_spread": start_spread, "config": cfg.__dict__}
     book = SnapshotBook(run_dir, snaps.cells or snapshot_cells(towns), env_config(towns[0]),
                         export_agent, "a2c")
-    env = make_vec_env(n_envs, seed, [replace(env_config(t), start_spread=start_spread)
-                                      for t in towns])
+    env = make_vec_env(n_envs, seed, [actor_config(t, start_spread) for t in towns])
     try:
         if ckpt.exists():
             model = A2C.load(ckpt, env=env, device="cpu", **cfg.sb3())
