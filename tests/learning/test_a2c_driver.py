@@ -181,3 +181,16 @@ def test_a_town01_actor_shows_every_route_without_rebuilding_its_client():
         assert scene.texture_mb <= cfg.world.max_texture_mb
     finally:
         world.close()
+
+
+def test_a_vec_env_closes_when_an_interrupt_cut_its_step_short(time_guard):
+    from adverse_ros.learning.rl.evaluate import a2c_env_config
+    from adverse_ros.learning.rl.ppo import close_vec_env, make_vec_env
+
+    vec = make_vec_env(2, 0, a2c_env_config("town_a"))
+    inner = vec.unwrapped
+    vec.reset()
+    inner.step_async(np.zeros(2, np.int64))
+    inner.remotes[0].recv()                # one answer read, then Ctrl-C: SB3's close hangs
+    close_vec_env(vec)
+    assert inner.closed and not any(p.is_alive() for p in inner.processes)

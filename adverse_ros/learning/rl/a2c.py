@@ -52,7 +52,7 @@ from .evaluate import snapshot_cells
 from .evaluate import a2c_env_config as env_config
 from .lock import RunLock
 from .policy import renamed
-from .ppo import Checkpoint, log_episodes, make_vec_env, save_atomic, trim_log
+from .ppo import Checkpoint, close_vec_env, log_episodes, make_vec_env, save_atomic, trim_log
 from .snapshots import SnapshotBook, SnapshotEvery, best
 
 TOWNS = ("carla_town01", "town_a")      # the paper's town first: snapshots are scored there
@@ -216,7 +216,7 @@ def _train(run_dir, steps, minutes, n_envs, seed, towns, checkpoint_every, cfg, 
                 interrupted = True
             save_atomic(model, ckpt)
     finally:
-        env.close()
+        close_vec_env(env)
         book.close()
     episodes = [json.loads(ln) for ln in log.read_text().splitlines() if ln.strip()] \
         if log.exists() else []

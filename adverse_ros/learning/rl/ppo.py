@@ -36,6 +36,21 @@ def make_vec_env(n_envs: int, seed: int, config: EnvConfig | list[EnvConfig] | N
     return VecMonitor(vec)
 
 
+def close_vec_env(vec) -> None:
+    """Close a vec env, also one whose step a Ctrl-C or SIGTERM cut short: SB3's close would
+    then wait for answers some workers already gave, for ever, so those workers are ended."""
+    inner = vec.unwrapped
+    if isinstance(inner, SubprocVecEnv) and inner.waiting and not inner.closed:
+        for proc in inner.processes:
+            proc.terminate()
+        for proc in inner.processes:
+            proc.join(10)
+        for remote in inner.remotes:
+            remote.close()
+        inner.closed = True
+    vec.close()
+
+
 class EpisodeLog(BaseCallback):
     """Appends one JSON line per finished episode (timesteps, return, length, termination,
     class, scenario, weather) and shows a progress bar of timesteps against the wall clock."""

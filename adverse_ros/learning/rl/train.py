@@ -25,7 +25,7 @@ from ..training import plot_losses
 from .cloning import CloningData, clone
 from .curves import plot_rewards
 from .policy import PPOConfig, export_actor, make_ppo, set_exploration
-from .ppo import make_vec_env, resume, train_ppo
+from .ppo import close_vec_env, make_vec_env, resume, train_ppo
 from .lock import RunLock
 from .snapshots import SnapshotBook, SnapshotEvery, best
 
@@ -96,7 +96,7 @@ def _run(a: argparse.Namespace, run_dir: Path, out: Path) -> dict:
                           (SnapshotEvery(book, a.snapshot_every, deadline, meta),))
     finally:
         budget.save()
-        env.close()
+        close_vec_env(env)
         book.close()
     snapshots = book.rows()
     chosen = {"best": best(snapshots), "bc": snapshots[0], "last": snapshots[-1]}[a.ship]
