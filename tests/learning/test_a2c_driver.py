@@ -1,6 +1,7 @@
 """The reward-trained agent (learning/rl/a2c.py): one step budget across runs, and the driver
 its weights file makes acts as the trained policy does on the env's own frames."""
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -194,3 +195,18 @@ def test_a_vec_env_closes_when_an_interrupt_cut_its_step_short(time_guard):
     inner.remotes[0].recv()                # one answer read, then Ctrl-C: SB3's close hangs
     close_vec_env(vec)
     assert inner.closed and not any(p.is_alive() for p in inner.processes)
+
+
+def test_a_run_folder_moved_elsewhere_still_finds_its_snapshots(run, tmp_path):
+    import json
+    import shutil
+
+    from adverse_ros.learning.rl.snapshots import SnapshotBook
+
+    folder, _ = run
+    logged = [json.loads(ln)["weights"] for ln in (folder / "snapshots.jsonl").read_text().splitlines()]
+    assert logged and all(w.startswith("snapshots/") for w in logged)   # relative to the run
+    moved = shutil.copytree(folder, tmp_path / "elsewhere")
+    rows = SnapshotBook(moved).rows()
+    assert [r["weights"] for r in rows] == [str(moved / w) for w in logged]
+    assert all(Path(r["weights"]).is_file() for r in rows)

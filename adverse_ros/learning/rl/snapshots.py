@@ -37,6 +37,7 @@ class SnapshotBook:
 
     def __init__(self, run_dir: Path, cells=SNAPSHOT_CELLS, env_config: EnvConfig | None = None,
                  export=export_actor, prefix: str = "ppo"):
+        self.run_dir = run_dir
         self.folder, self.log = run_dir / "snapshots", run_dir / "snapshots.jsonl"
         self.folder.mkdir(parents=True, exist_ok=True)
         self.cells, self.env = tuple(cells), None
@@ -44,14 +45,16 @@ class SnapshotBook:
         self.last_eval_s = 0.0
 
     def rows(self) -> list[dict]:
+        """The logged snapshots, their weight paths resolved against the run folder."""
         if not self.log.exists():
             return []
-        return [json.loads(ln) for ln in self.log.read_text().splitlines() if ln.strip()]
+        rows = [json.loads(ln) for ln in self.log.read_text().splitlines() if ln.strip()]
+        return [{**r, "weights": str(self.run_dir / r["weights"])} for r in rows]
 
     def trim(self, timesteps: int) -> None:
         """Drop snapshots past a checkpoint's timesteps (they are made again on resume)."""
         keep = [r for r in self.rows() if r["timesteps"] <= timesteps]
-        self.log.write_text("".join(json.dumps(r) + "\n" for r in keep))
+        self.log.write_text("".join(json.dumps(self._stored(r)) + "\n" for r in keep))
 
     def add(self, weights: Path, label: str, timesteps: int) -> dict:
         """Score a weight file and log it."""
@@ -66,10 +69,17 @@ class SnapshotBook:
         row = {"label": label, "timesteps": timesteps, "weights": str(weights),
                "score": score(cells), "eval_s": self.last_eval_s, "cells": cells}
         with self.log.open("a") as fh:
-            fh.write(json.dumps(row) + "\n")
+            fh.write(json.dumps(self._stored(row)) + "\n")
         print(describe(f"snapshot {label} ({self.last_eval_s:.0f} s)", row["score"]),
               file=sys.stderr)
         return row
+
+    def _stored(self, row: dict) -> dict:
+        """The row as logged: a weight file inside the run folder by its relative path, so
+        the folder can move (a clone elsewhere continues it)."""
+        w = Path(row["weights"]).resolve()
+        inside = w.is_relative_to(self.run_dir.resolve())
+        return {**row, "weights": str(w.relative_to(self.run_dir.resolve()) if inside else w)}
 
     def add_policy(self, model, meta: dict) -> dict:
         steps = int(model.num_timesteps)
