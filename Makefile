@@ -39,6 +39,7 @@ PYTEST    ?= $(PY) -m pytest -q -n 2 --dist loadfile tests
 RUN_ARGS  ?= attack --scenario intersection_right --region junction_turn --town town_a --driver cil --pattern-family two_lines --objective abs_steer_diff --optimizer bo --budget 30 --warmup 8 --out runs/default-campaign
 TRAIN     ?= $(PY) -m adverse_ros.learning.train_all
 RL_ARGS   ?= --minutes 60
+RL_REWARD_ARGS ?= --run training/rl_a2c --minutes 60
 
 STAMP_VENV     := $(VENV)/.stamp-venv
 STAMP_DEPS     := $(VENV)/.stamp-deps
@@ -120,8 +121,9 @@ train-rl: install
 	nice -n 10 $(PY) -m adverse_ros.learning.rl $(RL_ARGS)
 
 # CARLA's RL baseline from reward alone (A2C, 9 actions, gray 84x84) in CARLA's Town01 and
-# town_a: one 3M-step budget over resumes, 60 min a run by default
-# (RL_REWARD_ARGS="--minutes 180"); 10 env processes.
+# town_a, 10 env processes: one 3M-step budget over resumes. It continues the project's run
+# in training/rl_a2c (checkpoint, logs, the best and newest snapshots: committed, so the
+# budget spans machines); 60 min a run (RL_REWARD_ARGS="--run training/rl_a2c --minutes 180").
 train-rl-reward: install
 	nice -n 10 $(PY) -m adverse_ros.learning.rl.a2c $(RL_REWARD_ARGS)
 

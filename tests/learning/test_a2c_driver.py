@@ -56,6 +56,8 @@ def test_snapshots_are_scored_and_the_best_ships(run):
         assert torch.equal(shipped["state_dict"][k], v)
     assert shipped["meta"]["env_steps"] == more["shipped"]["timesteps"]
     assert shipped["meta"]["selection"]["label"] == more["shipped"]["label"]
+    kept = {p.name for p in (folder / "snapshots").glob("*.pt")}          # the rest pruned
+    assert kept == {f"a2c_{t:07d}.pt" for t in (more["shipped"]["timesteps"], steps[-1])}
 
 
 def test_the_exported_driver_acts_as_the_policy_on_the_envs_frames(run):
@@ -209,4 +211,4 @@ def test_a_run_folder_moved_elsewhere_still_finds_its_snapshots(run, tmp_path):
     moved = shutil.copytree(folder, tmp_path / "elsewhere")
     rows = SnapshotBook(moved).rows()
     assert [r["weights"] for r in rows] == [str(moved / w) for w in logged]
-    assert all(Path(r["weights"]).is_file() for r in rows)
+    assert Path(rows[-1]["weights"]).is_file()                         # kept by the prune

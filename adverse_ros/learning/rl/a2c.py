@@ -231,6 +231,7 @@ def _train(run_dir, steps, minutes, n_envs, seed, towns, checkpoint_every, cfg, 
         result["snapshots"] = [{k: r[k] for k in ("label", "timesteps", "score")} for r in rows]
         agent, shipped_meta = load_agent(chosen["weights"])
         save_weights(agent, run_dir / "rl_a2c.pt", {**shipped_meta, "selection": result["shipped"]})
+        book.prune([best(rows), rows[-1]])             # what either rule can ship later
     else:                                              # nothing learned this run: the model
         export_agent(model, run_dir / "rl_a2c.pt", meta)
     (run_dir / "result.json").write_text(json.dumps(result, indent=1))

@@ -87,6 +87,14 @@ class SnapshotBook:
                            {**meta, f"{self.prefix}_timesteps": steps})
         return self.add(path, f"{self.prefix}_{steps}", steps)
 
+    def prune(self, keep: list[dict]) -> None:
+        """Delete the weight files of every snapshot but ``keep``'s: their rows and scores
+        stay in the log (a 3-million-step run would hold 30 files of 3.4 MB otherwise)."""
+        wanted = {Path(r["weights"]).resolve() for r in keep}
+        for path in self.folder.glob(f"{self.prefix}_*.pt"):
+            if path.resolve() not in wanted:
+                path.unlink()
+
     def close(self) -> None:
         if self.env is not None:
             self.env.close()
