@@ -26,14 +26,16 @@ right; acceleration is throttle and brake combined (> 0 throttle, < 0 brake), as
 Reward (EnvConfig.reward_kind): "dense", ``adverse_ros.envs.reward`` (documented there);
 "carla", CARLA's baseline's (``adverse_ros.envs.carla_reward``).
 Termination: collision, off_route (> 8 m from the route) and goal; the scenario's frame
-limit truncates.
+limit truncates (a learner bootstraps past it), or with time_limit "terminate" ends the
+episode as a failure does (A3C's rule: no value past any episode's end).
 render(): render_mode "rgb_array" gives the world's camera frame (H x W x 3 uint8 RGB: 88 x
 200, or 84 x 84 on the gray84 path), None gives None. "human" is not offered: the world has no
 window (wrap "rgb_array" in gymnasium's HumanRendering where a display exists).
 
 reset(seed=..., options=...) samples a route (EnvConfig.routes, else every scenario and
 training route of the town), a weather, a small start offset and (start_spread > 0) a start
-along the route from the env's seeded generator; options pin any of "town", "scenario" (a scenario or training-route name),
+along the route from the env's seeded generator; options pin any of "town", "scenario" (a
+scenario or training-route name),
 "weather", "pattern" (a patterns.Pattern or its dict, painted as the scenario's decal) and
 "start_offset" ((lateral [m], yaw [rad])). The same seed and options give the same trajectory.
 """
@@ -65,6 +67,7 @@ ACTION_SETS = ("box", "carla9")          # carla9: the baseline's 9 discrete act
 REWARDS = ("dense", "carla")             # dense: reward.py; carla: carla_reward.py
 RENDER_MODES = (None, "rgb_array")
 MAX_SPEED_MPS = 25.0
+TIME_LIMITS = ("truncate", "terminate")
 MAX_DISTANCE_M = 1000.0        # distance_to_goal is capped here (routes are 70 m today)
 
 
@@ -79,6 +82,7 @@ class EnvConfig:
     start_lateral_m: float = 0.6            # start offset drawn in [-x, x] [m]
     start_yaw_rad: float = 0.08             # start heading offset drawn in [-x, x] [rad]
     start_spread: float = 0.0               # start drawn in [0, x] of the route's length
+    time_limit: str = "truncate"            # the frame limit truncates (bootstrap) | terminates
     reward: RewardConfig = field(default_factory=RewardConfig)
     world: WorldConfig = field(default_factory=WorldConfig)
 
@@ -103,6 +107,8 @@ class EnvConfig:
             raise ConfigError(f"env start_yaw_rad={self.start_yaw_rad} is out of range [0, 0.5]")
         if not 0.0 <= self.start_spread <= 0.8:
             raise ConfigError(f"env start_spread={self.start_spread} is out of range [0, 0.8]")
+        if self.time_limit not in TIME_LIMITS:
+            raise ConfigError(f"env time_limit={self.time_limit!r}; valid: {', '.join(TIME_LIMITS)}")
 
 
 def route_names(town: str) -> tuple[str, ...]:
@@ -220,7 +226,9 @@ class DrivingEnv(gymnasium.Env):
                                 1.0 / self.cfg.world.control_hz)
         reward = float(sum(terms.values()))
         self.episode_return += reward
-        terminated = frame.termination in ("goal", "collision", "off_route")
+        ends = ("goal", "collision", "off_route") + (
+            ("frame_limit",) if self.cfg.time_limit == "terminate" else ())
+        terminated = frame.termination in ends
         truncated = frame.done and not terminated
         info = self._info(terms, control)
         if frame.done:

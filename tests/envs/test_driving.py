@@ -1,6 +1,7 @@
 """The gymnasium driving env: the checker, the registered id and its render modes, the
 gray84 observation path, seeding, reset options and the reward's signs."""
 import warnings
+from dataclasses import replace
 
 import cv2
 import gymnasium
@@ -213,3 +214,23 @@ def test_start_spread_draws_a_seeded_start_along_the_route():
         env.close()
     with pytest.raises(ConfigError, match="start_spread"):
         EnvConfig(start_spread=0.9)
+
+
+@pytest.mark.parametrize("time_limit, flags", [("truncate", (False, True)),
+                                               ("terminate", (True, False))])
+def test_the_frame_limit_truncates_or_terminates_as_configured(time_limit, flags):
+    from adverse_ros.learning.rl.evaluate import a2c_env_config
+
+    cfg = replace(a2c_env_config("town_a"), routes=("straight",), time_limit=time_limit)
+    env = DrivingEnv(cfg)
+    try:
+        env.reset(seed=0)
+        terminated = truncated = False
+        while not (terminated or truncated):
+            _, _, terminated, truncated, info = env.step(5)         # full brake: it stops
+        assert info["summary"]["termination"] == "frame_limit"
+        assert (terminated, truncated) == flags
+    finally:
+        env.close()
+    with pytest.raises(ConfigError, match="time_limit"):
+        EnvConfig(time_limit="never")

@@ -57,6 +57,10 @@ from .snapshots import SnapshotBook, SnapshotEvery, best
 
 TOWNS = ("carla_town01", "town_a")      # the paper's town first: snapshots are scored there
 START_SPREAD = 0.5
+# A3C bootstraps no value past an episode's end, the frame limit's included. Bootstrapping
+# there (SB3's rule for truncation) made the crawl free of all but discounting: the run with
+# it fell into the crawl at 375,000 steps (docs/model-card.md).
+TIME_LIMIT = "terminate"
 AGENT_PREFIXES = {"features_extractor.encoder.": "encoder.", "action_net.": "action_net."}
 
 
@@ -134,7 +138,8 @@ def actor_config(town: str, start_spread: float) -> EnvConfig:
     t = load_town(town)
     need = view_texture_mb(t, [t.route(r).route.xy for r in route_names(town)])
     world = WorldConfig(max_texture_mb=max(WorldConfig.max_texture_mb, 1.25 * need))
-    return replace(env_config(town), start_spread=start_spread, world=world)
+    return replace(env_config(town), start_spread=start_spread, world=world,
+                   time_limit=TIME_LIMIT)
 
 
 class StepBudget(BaseCallback):
@@ -193,7 +198,7 @@ def _train(run_dir, steps, minutes, n_envs, seed, towns, checkpoint_every, cfg, 
     t0, interrupted = time.monotonic(), False
     meta = {"stage": "A2C from reward, from scratch", "reward": REWARD_VERSION,
             "observation": "gray84", "actions": "carla9", "towns": list(towns),
-            "start_spread": start_spread, "config": cfg.__dict__}
+            "start_spread": start_spread, "time_limit": TIME_LIMIT, "config": cfg.__dict__}
     book = SnapshotBook(run_dir, snaps.cells or snapshot_cells(towns), env_config(towns[0]),
                         export_agent, "a2c")
     env = make_vec_env(n_envs, seed, [actor_config(t, start_spread) for t in towns])
