@@ -153,3 +153,21 @@ def test_a_run_folder_takes_one_training_at_a_time(tmp_path):
     with RunLock(tmp_path):
         assert (tmp_path / "lock").read_text() == str(__import__("os").getpid())
 
+
+
+def test_runs_side_by_side_draw_each_run_in_both_panels(tmp_path):
+    import cv2
+
+    from adverse_ros.learning.rl.curves import plot_runs
+
+    def run(limit_every):
+        return [{"timesteps": 10 * i, "termination": "frame_limit" if i % limit_every == 0 else "goal",
+                 "infraction_class": "safe"} for i in range(200)]
+    png = plot_runs({"a": run(2), "b": run(50)}, tmp_path / "runs.png", window=20)
+    img = cv2.imread(str(png))
+    assert img.shape == (560, 700, 3)
+    blue, orange = np.array([180, 119, 31]), np.array([14, 127, 255])    # BGR of C0, C1
+    for colour in (blue, orange):
+        hit = np.abs(img.astype(int) - colour).sum(axis=2) < 30
+        for panel in (hit[:280], hit[280:]):          # a line across each panel, not a legend
+            assert panel.any(axis=0).sum() > 300

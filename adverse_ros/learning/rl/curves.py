@@ -1,7 +1,8 @@
-"""The PPO reward curve: episode returns and outcomes against environment steps, and the
-scored snapshots that decide which policy ships."""
+"""Reward curves: episode returns and outcomes against environment steps, the scored
+snapshots that decide which policy ships, and runs side by side."""
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -30,17 +31,21 @@ def plot_rewards(episodes: list[dict], path: Path, snapshots: list[dict] = (),
     clean = np.array([e["termination"] == "goal" and e["infraction_class"] == "safe"
                       for e in episodes], float)
     goal = np.array([e["termination"] == "goal" for e in episodes], float)
+    limit = np.array([e["termination"] == "frame_limit" for e in episodes], float)
     length = np.array([e["length"] for e in episodes], float)
     n = 4 if snapshots else 3
     fig, axes = plt.subplots(n, 1, figsize=(7, 2.7 * n), sharex=True)
     ax1, ax2, ax3 = axes[:3]
     ax1.plot(steps, ret, ".", alpha=0.3, label="episode return (stochastic policy)")
     ax1.plot(steps, rolling(ret, window), "-", label=f"mean of last {window}")
-    ax1.set(ylabel="return", title=title)
+    ax1.set(ylabel="return")
+    ax1.set_title(textwrap.fill(title, 72), fontsize=10)
     ax1.legend()
     ax1.grid(alpha=0.3)
     ax2.plot(steps, rolling(goal, window), "-", color="tab:blue", label="goal")
     ax2.plot(steps, rolling(clean, window), "-", color="tab:green", label="goal + safe")
+    ax2.plot(steps, rolling(limit, window), "-", color="tab:red", alpha=0.7,
+             label="frame limit (the crawl)")
     ax2.set(ylabel=f"share of last {window}", ylim=(-0.02, 1.02))
     ax2.legend(fontsize=8)
     ax2.grid(alpha=0.3)
@@ -61,6 +66,34 @@ def plot_rewards(episodes: list[dict], path: Path, snapshots: list[dict] = (),
         ax4.legend(fontsize=8)
         ax4.grid(alpha=0.3)
     axes[-1].set(xlabel="environment steps (10 Hz frames)")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def plot_runs(runs: dict[str, list[dict]], path: Path, window: int = 500,
+              title: str = "A2C runs side by side") -> Path:
+    """Each run's trailing share (over ``window`` episodes) of episodes at the goal + safe
+    and of those that reach the frame limit, against env steps."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 5.6), sharex=True)
+    for (label, episodes), color in zip(runs.items(), plt.rcParams["axes.prop_cycle"].by_key()["color"]):
+        steps = np.array([e["timesteps"] for e in episodes], float)
+        for ax, hit in ((top, lambda e: e["termination"] == "goal" and e["infraction_class"] == "safe"),
+                        (bottom, lambda e: e["termination"] == "frame_limit")):
+            ax.plot(steps, rolling(np.array([hit(e) for e in episodes], float), window), "-",
+                    color=color, label=label)
+    top.set(ylabel=f"goal + safe (last {window})", ylim=(-0.02, 1.02))
+    top.set_title(textwrap.fill(title, 72), fontsize=10)
+    bottom.set(ylabel=f"frame limit (last {window})", ylim=(-0.02, 1.02),
+               xlabel="environment steps (10 Hz frames)")
+    for ax in (top, bottom):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100)
