@@ -91,9 +91,9 @@ def plot_runs(runs: dict[str, list[dict]], path: Path, window: int = 500,
     top.set_title(textwrap.fill(title, 72), fontsize=10)
     bottom.set(ylabel=f"frame limit (last {window})", ylim=(-0.02, 1.02),
                xlabel="environment steps (10 Hz frames)")
+    top.legend(fontsize=8)
     for ax in (top, bottom):
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100)
