@@ -14,8 +14,8 @@ saved every --checkpoint-every steps and on the way out). Every --snapshot-every
 when a run stops, the policy is exported and scored deterministically on twelve
 training-town cells (evaluate.snapshot_cells); the best snapshot (--ship best) or the newest becomes
 the driver's weights file, run/rl_a2c.pt (copy it to weights/rl.pt and ``--driver rl``
-drives it). On every exit the episode log, the learning curve (return and goal rate against
-env steps, the snapshots' scores beneath) and result.json are rewritten.
+drives it). On every exit the episode log and result.json are rewritten, and with --docs the
+learning curve (return and outcome shares against env steps, the snapshots' scores beneath).
 
 The paper's agent (Dosovitskiy et al. 2017): A3C, 10 actors, 10 million steps, learning rate
 7e-4. Here: ``--envs`` actors (one process each), the same learning rate annealed linearly to
@@ -272,7 +272,8 @@ def main(argv=None) -> int:
                     help="env steps between snapshots scored on training-town cells")
     ap.add_argument("--ship", choices=("best", "last"), default=Snapshots.ship,
                     help="which snapshot becomes run/rl_a2c.pt")
-    ap.add_argument("--docs", default="docs/training", help="where the curve goes")
+    ap.add_argument("--docs", default=None, help="also draw the curve as DOCS/rl_a2c_reward.png "
+                    "(docs/training holds the shipped agent's: pass it when shipping)")
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args(argv)
     for name, lo in (("steps", 1), ("minutes", 0.1), ("envs", 1), ("checkpoint_every", 1),
@@ -282,7 +283,7 @@ def main(argv=None) -> int:
     signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     try:
         r = train(Path(a.run), a.steps, a.minutes, a.envs, a.seed, a.towns, a.checkpoint_every,
-                  docs=Path(a.docs), snapshots=Snapshots(a.snapshot_every, ship=a.ship),
+                  docs=Path(a.docs) if a.docs else None, snapshots=Snapshots(a.snapshot_every, ship=a.ship),
                   start_spread=a.start_spread)
     except KeyboardInterrupt:
         print("interrupted: the checkpoint is saved; run again to continue", file=sys.stderr)
