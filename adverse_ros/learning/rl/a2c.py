@@ -58,8 +58,9 @@ from .snapshots import SnapshotBook, SnapshotEvery, best
 TOWNS = ("carla_town01", "town_a")      # the paper's town first: snapshots are scored there
 START_SPREAD = 0.5
 # A3C bootstraps no value past an episode's end, the frame limit's included. Bootstrapping
-# there (SB3's rule for truncation) made the crawl free of all but discounting: the run with
-# it fell into the crawl at 375,000 steps (docs/model-card.md).
+# there (SB3's rule for truncation) leaves the crawl only discounting to pay: a run with it
+# reached 21 % of episodes at the frame limit by 412,000 steps, one without it at most 9 %
+# to 500,000 (docs/model-card.md).
 TIME_LIMIT = "terminate"
 AGENT_PREFIXES = {"features_extractor.encoder.": "encoder.", "action_net.": "action_net."}
 
@@ -134,7 +135,7 @@ def actor_config(town: str, start_spread: float) -> EnvConfig:
     """An actor's env: its texture cap a quarter above what the town's routes show, so it
     never rebuilds its pybullet client. Town01's fifteen routes show 224 tiles (504 MB):
     under WorldConfig's 300 MB an actor rebuilt every ~5 episodes, 1-2 s that stalled all
-    the actors (75 steps/s with ten against 174 with the cap)."""
+    the actors (bench/rl_train_speed.py: 99 steps/s with ten against 155 with the cap)."""
     t = load_town(town)
     need = view_texture_mb(t, [t.route(r).route.xy for r in route_names(town)])
     world = WorldConfig(max_texture_mb=max(WorldConfig.max_texture_mb, 1.25 * need))
