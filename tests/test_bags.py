@@ -158,6 +158,39 @@ def test_read_episode_round_trip(bag, msgs):
     assert validate_bag(bag, ["/clock", "/ego/control"], decode=True).counts == ep.counts
 
 
+def test_decoded_reads_what_anyreader_reads_message_for_message(bag, msgs):
+    from rosbags.highlevel import AnyReader
+
+    ours = list(read_episode(bag).decoded())
+    with AnyReader([bag]) as reader:
+        theirs = [(c.topic, c.msgtype, t, reader.deserialize(raw, c.msgtype))
+                  for c, t, raw in reader.messages()]
+        assert [m[:3] for m in ours] == [m[:3] for m in theirs]
+        # Field for field, through one serializer (rclpy's CDR padding bytes are not zeroed).
+        enc = reader.typestore.serialize_cdr
+        for (_, msgtype, _, obj), (_, _, _, their) in zip(ours, theirs):
+            assert bytes(enc(obj, msgtype)) == bytes(enc(their, msgtype)), msgtype
+
+
+def test_decoded_takes_each_bags_own_definition_of_a_type_name(tmp_path):
+    """Two bags define test_pkg/msg/Thing apart (a type changed between versions): the
+    decoder cached per process must not read the second by the first's fields."""
+    from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+
+    got = []
+    for i, definition in enumerate(("int32 a\n", "float64 a\nint32 b\n")):
+        ts = get_typestore(Stores.EMPTY)
+        ts.register(get_types_from_msg(definition, "test_pkg/msg/Thing"))
+        fields = (7,) if i == 0 else (2.5, 9)
+        raw = bytes(ts.serialize_cdr(ts.types["test_pkg/msg/Thing"](*fields),
+                                     "test_pkg/msg/Thing"))
+        with EpisodeWriter(tmp_path / f"v{i}.mcap") as w:
+            w.add_topic("/thing", "test_pkg/msg/Thing", definition)
+            w.write("/thing", 1, raw)
+        got += [m for _, _, _, m in read_episode(tmp_path / f"v{i}.mcap").decoded()]
+    assert got[0].a == 7 and (got[1].a, got[1].b) == (2.5, 9)
+
+
 def test_metadata_values_are_strings_and_extendable(tmp_path, msgs):
     with EpisodeWriter(tmp_path / "a.mcap", {"seed": 3}) as w:
         w.metadata["termination"] = "goal"

@@ -355,18 +355,35 @@ class RecordedEpisode:
 
     def decoded(self, topics: Iterable[str] | None = None
                 ) -> Iterator[tuple[str, str, int, object]]:
-        """(topic, msgtype, log_time_ns, message object) decoded by rosbags from the stored
-        schemas, so custom types need no ROS package."""
-        from rosbags.highlevel import AnyReader
-
-        wanted = None if topics is None else set(topics)
+        """(topic, msgtype, log_time_ns, message object) in log-time order, decoded by
+        rosbags from the stored schemas, so custom types need no ROS package."""
+        wanted = None if topics is None else list(topics)
         try:
-            with AnyReader([self.path]) as reader:
-                conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
-                for conn, t, raw in reader.messages(connections=conns):
-                    yield conn.topic, conn.msgtype, t, reader.deserialize(raw, conn.msgtype)
+            with open(self.path, "rb") as f:
+                reader = SeekingReader(f, record_size_limit=max(self.path.stat().st_size, 1024))
+                for schema, channel, msg in reader.iter_messages(topics=wanted):
+                    if schema is None or schema.encoding != SCHEMA_ENCODING:
+                        raise BagError(f"cannot decode {self.path}: {channel.topic} has no "
+                                       f"{SCHEMA_ENCODING} schema")
+                    store = _typestore(schema.name, schema.data.decode("utf-8"))
+                    yield (channel.topic, schema.name, msg.log_time,
+                           store.deserialize_cdr(msg.data, schema.name))
+        except BagError:
+            raise
         except Exception as err:
             raise _bag_error(err, f"cannot decode {self.path}") from None
+
+
+@functools.lru_cache(maxsize=128)
+def _typestore(msgtype: str, definition: str):
+    """A rosbags typestore holding ``msgtype`` as its bag's schema defines it (with the types
+    it uses). Built once per process and schema: rosbags' AnyReader builds one per bag,
+    parsing every schema and its channels' QoS YAML, about 0.2 s a bag here."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.EMPTY)
+    store.register(get_types_from_msg(definition, msgtype))
+    return store
 
 
 def check_crcs(path: str | Path) -> Path:
