@@ -12,12 +12,19 @@ import signal
 import sys
 
 from adverse_ros.errors import AdverseError
-from cli import (attack, defend, drive, explain, listing, paint, pattern, redrive, replay,
-                 report, rerun, study, up)
-from cli.common import Parser, UsageError
 
-SUBCOMMANDS = (listing, drive, pattern, paint, attack, replay, redrive, rerun, report, explain, study,
-               defend, up)
+
+def subcommands() -> tuple:
+    """The subcommand modules, in --help order. Imported when a command line is parsed, not
+    with the package: every graph node starts as `python -m cli.die_with_parent`, and the
+    subcommands' imports (towns, BO's scipy.stats) cost each node process CPU it never uses."""
+    from cli import (attack, defend, drive, explain, listing, paint, pattern, redrive, replay,
+                     report, rerun, study, up)
+
+    return (listing, drive, pattern, paint, attack, replay, redrive, rerun, report, explain,
+            study, defend, up)
+
+
 USAGE = """adverse_ros launcher: runs the node graph (world, driver, pattern injector, attacker).
 
   python run_graph.py list
@@ -31,22 +38,26 @@ USAGE = """adverse_ros launcher: runs the node graph (world, driver, pattern inj
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from cli.common import Parser
+
     ap = Parser(prog="run_graph.py", description=USAGE,
                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="cmd", required=True, parser_class=Parser)
-    for mod in SUBCOMMANDS:
+    for mod in subcommands():
         mod.add_arguments(sub.add_parser(mod.NAME, help=mod.HELP))
     return ap
 
 
 def main(argv=None) -> int:
+    from cli.common import UsageError
+
     try:
         args = build_parser().parse_args(argv)
     except UsageError as exc:
         print(f"run_graph.py: error: {exc}", file=sys.stderr)
         return 2
     signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
-    command = {mod.NAME: mod.run for mod in SUBCOMMANDS}[args.cmd]
+    command = {mod.NAME: mod.run for mod in subcommands()}[args.cmd]
     try:
         return command(args)
     except BaseException as exc:  # noqa: B036 - each kind becomes one line and a status
@@ -61,6 +72,8 @@ def error_line(exc: BaseException) -> tuple[int, str]:
     """(exit status, one line) for an exception that ended a subcommand. Our own errors and
     OS errors (a folder that can't be written, ...) are the user's to fix; anything else is
     a bug in this project, said so, with the way to see the traceback."""
+    from cli.common import UsageError
+
     if isinstance(exc, KeyboardInterrupt):
         return 130, "interrupted; every node stopped"
     text = " ".join(str(exc).split())

@@ -220,3 +220,14 @@ def test_the_circle_finder_sees_a_circle_through_a_function_level_import(tmp_pat
                                  "adverse_ros/patterns", "rosio", "nodes", "cli"])
 def test_every_package_is_a_regular_package(pkg):
     assert (REPO / pkg / "__init__.py").is_file()
+
+
+def test_a_node_process_starts_without_the_subcommands_imports():
+    """Every graph node starts as `python -m cli.die_with_parent NODE`: the `cli` package
+    must not bring in what only a subcommand uses (it cost each node about 2 s of CPU)."""
+    heavy = ("cli.attack", "cli.study", "adverse_ros.search", "scipy.stats", "torch")
+    code = ("import sys, cli.die_with_parent\n"
+            f"print(' '.join(m for m in {heavy!r} if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True,
+                         text=True, check=True).stdout
+    assert out.strip() == "", f"imported with the node launcher: {out.strip()}"
