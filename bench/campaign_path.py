@@ -29,6 +29,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -192,26 +193,41 @@ def end_to_end(a) -> None:
                     "--workers", str(n), "--proposal-lead", str(lead),
                     "--out", str(out / "campaign")] + (
                         ["--optimizer", a.optimizer] if a.optimizer else [])
-            t = time.perf_counter()
+            cpu0, t = children_cpu_s(), time.perf_counter()
             p = subprocess.run([sys.executable, __file__, "--timed-attack", *argv],
                                check=True, capture_output=True, text=True)
             row = json.loads(p.stdout.strip().splitlines()[-1])
             row["wall"] = time.perf_counter() - t          # from the prompt: imports too
+            row["cpu"] = children_cpu_s() - cpu0
             runs[(n, lead)].append(row)
-            print(f"round {r}: {n} worker(s), lead {lead}: {row['wall']:.1f} s (" + ", ".join(
-                f"{k} {row[k]:.1f}" for k in SPLIT) + ")", flush=True)
-    med = {key: {k: statistics.median(row[k] for row in rows) for k in ("wall", *SPLIT)}
+            print(f"round {r}: {n} worker(s), lead {lead}: {row['wall']:.1f} s, CPU "
+                  f"{row['cpu']:.1f} s (" + ", ".join(f"{k} {row[k]:.1f}" for k in SPLIT)
+                  + ")", flush=True)
+    med = {key: {k: statistics.median(row[k] for row in rows) for k in ("wall", "cpu", *SPLIT)}
            for key, rows in runs.items()}
     base = med[next(iter(med))]["wall"]
     search = f"--optimizer {a.optimizer}" if a.optimizer else "the default search"
     print(f"`run_graph.py attack --budget {a.budget}` ({a.driver}, {a.scenario}, {search}), "
           f"prompt to exit, medians of {a.rounds} rounds [s]; x first: against the first row:")
     print(f"{'workers':<9}{'lead':<6}{'wall':>7}" + "".join(f"{k:>24}" for k in SPLIT)
-          + f"{'wait %':>8}{'episodes/h':>12}{'x first':>9}")
+          + f"{'wait %':>8}{'episodes/h':>12}{'x first':>9}{'CPU s':>8}{'cores':>7}"
+          + f"{'bound':>7}")
+    cores = os.cpu_count() or 1
     for (n, lead), m in med.items():
+        # No campaign of this CPU can end before its CPU seconds spread over every core.
         print(f"{n:<9}{lead:<6}{m['wall']:>7.1f}" + "".join(f"{m[k]:>24.1f}" for k in SPLIT)
               + f"{100 * m['waiting for proposals'] / m['wall']:>8.1f}"
-              + f"{(a.budget + 1) / m['wall'] * 3600:>12.0f}{base / m['wall']:>9.2f}")
+              + f"{(a.budget + 1) / m['wall'] * 3600:>12.0f}{base / m['wall']:>9.2f}"
+              + f"{m['cpu']:>8.1f}{m['cpu'] / m['wall']:>7.2f}{base / (m['cpu'] / cores):>7.2f}")
+    print(f"cores: CPU seconds of every process over the wall; bound: the first row's wall over "
+          f"the CPU seconds spread on all {cores} cores, the most this campaign's work could "
+          "gain on this machine")
+
+
+def children_cpu_s() -> float:
+    """User + system CPU seconds of every finished child process and its waited-for children."""
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
 
 
 def per_attack(a) -> None:
