@@ -171,3 +171,16 @@ def test_runs_side_by_side_draw_each_run_in_both_panels(tmp_path):
         hit = np.abs(img.astype(int) - colour).sum(axis=2) < 30
         for panel in (hit[:280], hit[280:]):          # a line across each panel, not a legend
             assert panel.any(axis=0).sum() > 300
+
+
+def test_a_traced_cell_gives_one_info_per_frame_whose_terms_add_up_to_the_row(vec):
+    from adverse_ros.learning.rl.evaluate import run_cell
+    env = vec.envs[0].unwrapped
+    trace = []
+    row = run_cell(env, lambda obs: np.array([0.0, 0.6], np.float32),
+                   Cell("town_a", "straight", "clear_noon"), trace)
+    assert [i["frame"] for i in trace] == list(range(1, row["frames"]))   # frame 0: the reset
+    assert trace[-1]["termination"] == row["termination"]
+    for k, v in row["terms"].items():
+        assert sum(i["reward_terms"][k] for i in trace) == pytest.approx(v)
+    assert sum(sum(i["reward_terms"].values()) for i in trace) == pytest.approx(row["return"])

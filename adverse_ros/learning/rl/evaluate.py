@@ -85,13 +85,16 @@ def load_policy(weights: str | Path) -> tuple[Policy, EnvConfig]:
 
 
 @torch.inference_mode()
-def run_cell(env: DrivingEnv, policy: Policy, cell: Cell) -> dict:
+def run_cell(env: DrivingEnv, policy: Policy, cell: Cell, trace: list | None = None) -> dict:
+    """One deterministic episode on cell; each step's info is appended to trace if given."""
     obs, _ = env.reset(seed=0, options={"town": cell.town, "scenario": cell.scenario,
                                         "weather": cell.weather, "start_offset": cell.start_offset})
     total, terms, done = 0.0, {}, False
     while not done:
         obs, r, term, trunc, info = env.step(policy(obs))
         total, done = total + r, term or trunc
+        if trace is not None:
+            trace.append(info)
         for k, v in info["reward_terms"].items():
             terms[k] = terms.get(k, 0.0) + v
     s = info["summary"]
