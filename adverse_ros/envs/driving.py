@@ -24,7 +24,8 @@ right; acceleration is throttle and brake combined (> 0 throttle, < 0 brake), as
 ``controls_from_action`` maps it; "carla9", Discrete(9): CARLA's baseline's actions
 (``drivers.a2c.CARLA_ACTIONS``).
 Reward (EnvConfig.reward_kind): "dense", ``adverse_ros.envs.reward`` (documented there);
-"carla", CARLA's baseline's (``adverse_ros.envs.carla_reward``).
+"carla", CARLA's baseline's (``adverse_ros.envs.carla_reward``); "carla_level", the same with
+the sidewalk and opposite lane charged per step, not per change (an ablation).
 Termination: collision, off_route (> 8 m from the route) and goal; the scenario's frame
 limit truncates (a learner bootstraps past it), or with time_limit "terminate" ends the
 episode as a failure does (A3C's rule: no value past any episode's end).
@@ -64,7 +65,9 @@ from .reward import RewardConfig, step_reward, target_speed_profile
 OPTION_KEYS = ("town", "scenario", "weather", "pattern", "start_offset")
 OBSERVATIONS = ("driver", "gray84")
 ACTION_SETS = ("box", "carla9")          # carla9: the baseline's 9 discrete actions
-REWARDS = ("dense", "carla")             # dense: reward.py; carla: carla_reward.py
+# dense: reward.py; carla: carla_reward.py; carla_level: the same with the lane terms
+# charged per step (carla_reward.py's ablation)
+REWARDS = ("dense", "carla", "carla_level")
 RENDER_MODES = (None, "rgb_array")
 MAX_SPEED_MPS = 25.0
 TIME_LIMITS = ("truncate", "terminate")
@@ -214,10 +217,11 @@ class DrivingEnv(gymnasium.Env):
         self.frame = frame = self.world.step(control)
         st = frame.state
         self._route_idx, lane_offset = project(self._route, st.x, st.y, self._route_idx)
-        if self.cfg.reward_kind == "carla":
+        if self.cfg.reward_kind.startswith("carla"):
             before = self._measurements(prev)
             self._damage += frame.infractions.collision_intensity
-            terms = carla_reward(before, self._measurements(frame))
+            terms = carla_reward(before, self._measurements(frame),
+                                 "level" if self.cfg.reward_kind == "carla_level" else "change")
         else:
             impact = frame.infractions.collision_intensity / self.cfg.world.vehicle.mass_kg
             terms = step_reward(self.cfg.reward, prev.distance_to_goal_m - frame.distance_to_goal_m,

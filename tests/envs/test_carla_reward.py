@@ -31,6 +31,21 @@ def test_each_term_is_the_papers_weight_times_the_change():
     assert back["distance"] == pytest.approx(-0.6)
 
 
+def test_the_lane_level_ablation_charges_the_fractions_every_step_and_keeps_the_rest():
+    out = Measurements(50.0, 5.0, 0.0, sidewalk=0.5, opposite_lane=0.25)
+    still = carla_reward(out, out, lanes="level")
+    assert (still["sidewalk"], still["opposite_lane"]) == (-1.0, -0.5)    # CARLA's: 0 and 0
+    assert carla_reward(out, out) == pytest.approx({k: 0.0 for k in still})
+    prev = Measurements(50.0, 5.0, 0.0, 0.0, 0.1)
+    cur = Measurements(49.4, 6.0, 7500.0, 0.25, 0.0)
+    changed, level = carla_reward(prev, cur), carla_reward(prev, cur, lanes="level")
+    for k in ("distance", "speed", "collision"):
+        assert level[k] == changed[k]
+    assert (level["sidewalk"], level["opposite_lane"]) == (-0.5, 0.0)
+    with pytest.raises(ValueError, match="lanes='area'; valid: change, level"):
+        carla_reward(prev, cur, lanes="area")
+
+
 def test_the_nine_actions_steer_or_accelerate_never_both():
     assert len(CARLA_ACTIONS) == len(set(CARLA_ACTIONS)) == 9
     assert all(s == 0.0 or a == 0.0 for s, a in CARLA_ACTIONS)
@@ -59,8 +74,32 @@ def test_the_carla_env_passes_check_env_and_pays_the_carla_terms():
         e.close()
 
 
+def test_the_lane_level_env_charges_a_car_out_of_lane_at_every_step():
+    """Steered hard off a straight, the level env's charges follow the fractions each step,
+    where CARLA's sum to the last fractions (changes telescope)."""
+    paid = {}
+    for kind in ("carla", "carla_level"):
+        e = gymnasium.make(ENV_ID, observation="gray84", actions="carla9", reward_kind=kind)
+        try:
+            e.reset(seed=3, options={"scenario": "straight", "weather": "clear_noon"})
+            rows = []
+            for action in [(0.0, 1.0)] * 8 + [(1.0, 0.0)] * 12:
+                _, _, terminated, truncated, info = e.step(CARLA_ACTIONS.index(action))
+                rows.append((info["reward_terms"]["sidewalk"], info["offroad"]))
+                if terminated or truncated:
+                    break
+            paid[kind] = rows
+        finally:
+            e.close()
+    assert paid["carla"] and [f for _, f in paid["carla"]] == [f for _, f in paid["carla_level"]]
+    fractions = [f for _, f in paid["carla"]]
+    assert max(fractions) > 0.2                                 # it did leave the road
+    assert sum(t for t, _ in paid["carla"]) == pytest.approx(-2.0 * fractions[-1])
+    assert [t for t, _ in paid["carla_level"]] == pytest.approx([-2.0 * f for f in fractions])
+
+
 def test_an_unknown_action_set_or_reward_is_one_line():
     with pytest.raises(ConfigError, match="actions='wheel'; valid: box, carla9"):
         gymnasium.make(ENV_ID, actions="wheel")
-    with pytest.raises(ConfigError, match="reward_kind='sparse'; valid: dense, carla"):
+    with pytest.raises(ConfigError, match="reward_kind='sparse'; valid: dense, carla, carla_level"):
         gymnasium.make(ENV_ID, reward_kind="sparse")

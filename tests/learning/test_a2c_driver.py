@@ -42,6 +42,18 @@ def test_a_run_keeps_one_step_budget_across_resumes(run):
         __import__("adverse_ros.learning.rl.a2c", fromlist=["A2CConfig"]).A2CConfig(n_steps=0)
 
 
+def test_a_run_continues_only_with_the_reward_it_began_with(run):
+    from adverse_ros.learning.rl import a2c
+
+    folder, (_, _, more) = run
+    with pytest.raises(ConfigError, match="learned from reward carla-2017, not "
+                                          "carla-2017-lanes-level"):
+        a2c.train(folder, steps=more["env_steps"] + 10, minutes=1, n_envs=1,
+                  reward_kind="carla_level")
+    with pytest.raises(ConfigError, match="reward 'sparse'; valid: carla, carla_level"):
+        a2c.train(folder, steps=10, minutes=1, reward_kind="sparse")
+
+
 def test_snapshots_are_scored_and_the_best_ships(run):
     folder, (first, again, more) = run
     steps = [s["timesteps"] for s in more["snapshots"]]

@@ -21,6 +21,9 @@ The paper's agent (Dosovitskiy et al. 2017): A3C, 10 actors, 10 million steps, l
 7e-4. Here: ``--envs`` actors (one process each), the same learning rate annealed linearly to
 zero as A3C's, SB3's A2C defaults otherwise (RMSprop, 5-step rollouts, gamma 0.99), entropy
 0.01 as A3C's, and advantages normalised per update.
+
+``--reward carla_level`` trains the ablation that charges the sidewalk and the opposite lane
+per step instead of per change (envs/carla_reward.py); it is not the paper's victim.
 """
 from __future__ import annotations
 
@@ -41,7 +44,7 @@ from tqdm import tqdm
 
 from ...drivers.a2c import A2CAgent, GrayEncoder, load_agent
 from ...drivers.models import save_weights
-from ...envs.carla_reward import REWARD_VERSION
+from ...envs.carla_reward import REWARD_VERSIONS
 from ...errors import AdverseError, ConfigError
 from ...envs.driving import EnvConfig, route_names
 from ...world.scene import view_texture_mb
@@ -131,7 +134,10 @@ def make_a2c(env, cfg: A2CConfig, seed: int = 0) -> A2C:
                policy_kwargs=dict(features_extractor_class=GrayFeatures, net_arch=[]))
 
 
-def actor_config(town: str, start_spread: float) -> EnvConfig:
+REWARD_KINDS = {"carla": "change", "carla_level": "level"}   # --reward -> carla_reward's lanes
+
+
+def actor_config(town: str, start_spread: float, reward_kind: str = "carla") -> EnvConfig:
     """An actor's env: its texture cap a quarter above what the town's routes show, so it
     never rebuilds its pybullet client. Town01's fifteen routes show 224 tiles (504 MB):
     under WorldConfig's 300 MB an actor rebuilt every ~5 episodes, 1-2 s that stalled all
@@ -140,7 +146,7 @@ def actor_config(town: str, start_spread: float) -> EnvConfig:
     need = view_texture_mb(t, [t.route(r).route.xy for r in route_names(town)])
     world = WorldConfig(max_texture_mb=max(WorldConfig.max_texture_mb, 1.25 * need))
     return replace(env_config(town), start_spread=start_spread, world=world,
-                   time_limit=TIME_LIMIT)
+                   time_limit=TIME_LIMIT, reward_kind=reward_kind)
 
 
 class StepBudget(BaseCallback):
@@ -180,29 +186,44 @@ class Snapshots:
 def train(run_dir: Path, steps: int, minutes: float, n_envs: int = 10, seed: int = 0,
           towns: tuple[str, ...] = TOWNS, checkpoint_every: int = 5000,
           cfg: A2CConfig = A2CConfig(), docs: Path | None = None,
-          snapshots: Snapshots = Snapshots(), start_spread: float = START_SPREAD) -> dict:
+          snapshots: Snapshots = Snapshots(), start_spread: float = START_SPREAD,
+          reward_kind: str = "carla") -> dict:
     """Train (or continue) the agent in ``run_dir`` up to ``steps`` env steps in all; the
     result (steps done, episodes, minutes, snapshots, what ships) also lands in
-    run_dir/result.json."""
+    run_dir/result.json. reward_kind "carla_level" is the lane-level ablation (carla_reward);
+    a run continues only with the reward it began with."""
+    if reward_kind not in REWARD_KINDS:
+        raise ConfigError(f"reward {reward_kind!r}; valid: {', '.join(REWARD_KINDS)}")
     # One learner thread: its batches are n_envs frames, and more threads beside the env
     # processes made it 5x slower on a loaded 2-core machine (bench/rl_train_speed.py).
     torch.set_num_threads(1)
     run_dir.mkdir(parents=True, exist_ok=True)
     with RunLock(run_dir):
         return _train(run_dir, steps, minutes, n_envs, seed, tuple(towns), checkpoint_every, cfg,
-                      docs, snapshots, start_spread)
+                      docs, snapshots, start_spread, reward_kind)
+
+
+def _run_reward(run_dir: Path) -> str | None:
+    """The reward version a run folder's earlier runs learned from (None: a new folder)."""
+    result = run_dir / "result.json"
+    return json.loads(result.read_text()).get("reward") if result.exists() else None
 
 
 def _train(run_dir, steps, minutes, n_envs, seed, towns, checkpoint_every, cfg, docs,
-           snaps: Snapshots, start_spread: float) -> dict:
+           snaps: Snapshots, start_spread: float, reward_kind: str) -> dict:
     ckpt, log = run_dir / "a2c.zip", run_dir / "episodes.jsonl"
     t0, interrupted = time.monotonic(), False
-    meta = {"stage": "A2C from reward, from scratch", "reward": REWARD_VERSION,
+    version = REWARD_VERSIONS[REWARD_KINDS[reward_kind]]
+    before = _run_reward(run_dir) if ckpt.exists() else None
+    if before not in (None, version):
+        raise ConfigError(f"{run_dir} learned from reward {before}, not {version}: continue it "
+                          f"with the reward it began with, or use a new --run folder")
+    meta = {"stage": "A2C from reward, from scratch", "reward": version,
             "observation": "gray84", "actions": "carla9", "towns": list(towns),
             "start_spread": start_spread, "time_limit": TIME_LIMIT, "config": cfg.__dict__}
     book = SnapshotBook(run_dir, snaps.cells or snapshot_cells(towns), env_config(towns[0]),
                         export_agent, "a2c")
-    env = make_vec_env(n_envs, seed, [actor_config(t, start_spread) for t in towns])
+    env = make_vec_env(n_envs, seed, [actor_config(t, start_spread, reward_kind) for t in towns])
     try:
         if ckpt.exists():
             model = A2C.load(ckpt, env=env, device="cpu", **cfg.sb3())
@@ -275,6 +296,9 @@ def main(argv=None) -> int:
                     help="which snapshot becomes run/rl_a2c.pt")
     ap.add_argument("--docs", default=None, help="also draw the curve as DOCS/rl_a2c_reward.png "
                     "(docs/training holds the shipped agent's: pass it when shipping)")
+    ap.add_argument("--reward", choices=tuple(REWARD_KINDS), default="carla",
+                    help="carla: CARLA's (the paper's victim); carla_level: its lane and "
+                    "sidewalk terms charged per step (an ablation)")
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args(argv)
     for name, lo in (("steps", 1), ("minutes", 0.1), ("envs", 1), ("checkpoint_every", 1),
@@ -285,7 +309,7 @@ def main(argv=None) -> int:
     try:
         r = train(Path(a.run), a.steps, a.minutes, a.envs, a.seed, a.towns, a.checkpoint_every,
                   docs=Path(a.docs) if a.docs else None, snapshots=Snapshots(a.snapshot_every, ship=a.ship),
-                  start_spread=a.start_spread)
+                  start_spread=a.start_spread, reward_kind=a.reward)
     except KeyboardInterrupt:
         print("interrupted: the checkpoint is saved; run again to continue", file=sys.stderr)
         return 130
