@@ -173,6 +173,28 @@ def test_runs_side_by_side_draw_each_run_in_both_panels(tmp_path):
             assert panel.any(axis=0).sum() > 300
 
 
+def test_the_curves_command_redraws_runs_from_their_folders(tmp_path, capsys):
+    from adverse_ros.learning.rl.curves import main
+
+    for name, limit_every in (("a", 2), ("b", 50)):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "episodes.jsonl").write_text("".join(
+            json.dumps({"timesteps": 10 * i, "return": float(i), "length": 40,
+                        "termination": "frame_limit" if i % limit_every == 0 else "goal",
+                        "infraction_class": "safe"}) + "\n" for i in range(200)))
+    (tmp_path / "a" / "snapshots.jsonl").write_text(json.dumps(
+        {"label": "a2c_1000", "timesteps": 1000, "score": {"clean": 1, "cells": 12,
+                                                           "mean_return": 3.0}}) + "\n")
+    side = tmp_path / "runs.png"
+    assert main(["runs", str(side), f"first={tmp_path / 'a'}", f"second={tmp_path / 'b'}",
+                 "--window", "20"]) == 0
+    assert main(["run", str(tmp_path / "a.png"), str(tmp_path / "a")]) == 0
+    assert side.stat().st_size > 10_000 and (tmp_path / "a.png").stat().st_size > 10_000
+    assert main(["runs", str(tmp_path / "c.png"), f"c={tmp_path / 'none'}"]) == 2
+    assert "holds no episodes.jsonl" in capsys.readouterr().err
+    assert not (tmp_path / "c.png").exists()
+
+
 def test_a_traced_cell_gives_one_info_per_frame_whose_terms_add_up_to_the_row(vec):
     from adverse_ros.learning.rl.evaluate import run_cell
     env = vec.envs[0].unwrapped

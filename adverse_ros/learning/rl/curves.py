@@ -2,10 +2,15 @@
 snapshots that decide which policy ships, and runs side by side."""
 from __future__ import annotations
 
+import argparse
+import json
+import sys
 import textwrap
 from pathlib import Path
 
 import numpy as np
+
+from ...errors import ConfigError
 
 
 def rolling(values: np.ndarray, window: int) -> np.ndarray:
@@ -99,3 +104,52 @@ def plot_runs(runs: dict[str, list[dict]], path: Path, window: int = 500,
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
+
+
+def read_run(folder: Path) -> tuple[list[dict], list[dict]]:
+    """A run folder's episode log and scored snapshots (rows of their jsonl files)."""
+    def rows(name):
+        f = Path(folder) / name
+        return [json.loads(ln) for ln in f.read_text().splitlines() if ln.strip()] \
+            if f.exists() else []
+    episodes = rows("episodes.jsonl")
+    if not episodes:
+        raise ConfigError(f"{folder} holds no episodes.jsonl with episodes: not a training run")
+    return episodes, rows("snapshots.jsonl")
+
+
+def main(argv=None) -> int:
+    """Redraw a run's curve or runs side by side from their folders (the model card's figures)."""
+    ap = argparse.ArgumentParser(prog="python -m adverse_ros.learning.rl.curves",
+                                 description=main.__doc__)
+    sub = ap.add_subparsers(dest="what", required=True)
+    one = sub.add_parser("run", help="one run: returns, outcomes, lengths, snapshots")
+    one.add_argument("png", type=Path)
+    one.add_argument("folder", type=Path)
+    one.add_argument("--window", type=int, default=30)
+    many = sub.add_parser("runs", help="runs side by side: goal + safe and frame-limit shares")
+    many.add_argument("png", type=Path)
+    many.add_argument("runs", nargs="+", metavar="LABEL=FOLDER")
+    many.add_argument("--window", type=int, default=500)
+    for p in (one, many):
+        p.add_argument("--title", default=None)
+    a = ap.parse_args(argv)
+    try:
+        if a.what == "run":
+            episodes, snapshots = read_run(a.folder)
+            plot_rewards(episodes, a.png, snapshots, a.window, a.title or str(a.folder))
+        else:
+            pairs = [r.rpartition("=") for r in a.runs]
+            if any(not label for label, _, _ in pairs):
+                ap.error("runs are LABEL=FOLDER")
+            runs = {label: read_run(Path(folder))[0] for label, _, folder in pairs}
+            plot_runs(runs, a.png, a.window, a.title or "A2C runs side by side")
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(a.png)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
