@@ -63,7 +63,8 @@ def main(argv=None) -> int:
         r["turn"] = turns[key]
     print(f"{args.run}: {len(rows)} episodes from step {rows[0]['timesteps']} to "
           f"{rows[-1]['timesteps']}")
-    print(f"{'turn':9s} {'n':>5s} {'goal':>5s} " + " ".join(f"{c:>13s}" for c in CLASSES))
+    print(f"{'turn':9s} {'n':>5s} {'goal':>5s} {'goal+safe':>9s} "
+          + " ".join(f"{c:>13s}" for c in CLASSES))
     by_turn = defaultdict(list)
     for r in rows:
         by_turn[r["turn"]].append(r)
@@ -73,8 +74,11 @@ def main(argv=None) -> int:
             continue
         n = len(group)
         goal = sum(r["termination"] == "goal" for r in group) / n
+        clean = sum(r["termination"] == "goal" and r["infraction_class"] == "safe"
+                    for r in group) / n
         shares = [sum(r["infraction_class"] == c for r in group) / n for c in CLASSES]
-        print(f"{turn:9s} {n:5d} {goal:5.2f} " + " ".join(f"{s:13.2f}" for s in shares))
+        print(f"{turn:9s} {n:5d} {goal:5.2f} {clean:9.2f} "
+              + " ".join(f"{s:13.2f}" for s in shares))
     print(f"\ndiscounted cost of entering a lane class fully and leaving it k frames later "
           f"(gamma {args.gamma}): " + ", ".join(
               f"k={k}: {2 * (1 - args.gamma ** k):.2f}" for k in (5, 10, 20, 40)))

@@ -14,12 +14,15 @@ VARIANTS = {
     "pilotnet_corners": ("pilotnet", "pilotnet_corners.pt"),   # the same data
     "cil_carla": ("cil", "cil_carla.pt"),          # the paper's way: town_a and CARLA's Town01
 }
-BUILTIN = ("expert", "cil", "pilotnet", "bc_small", "rl", *VARIANTS)
+BUILTIN = ("expert", "cil", "pilotnet", "bc_small", "rl", "rl_lanes", *VARIANTS)
 # Every built-in driver with weights: name -> (architecture, file in weights/).
 # bc_small: the RL pipeline's network, cloned only; rl: a policy trained on reward, CARLA's
-# baseline (a2c) or a PPO snapshot of that network (none ships: weights/rl.pt is absent).
+# baseline (a2c) or a PPO snapshot of that network (none ships: weights/rl.pt is absent);
+# rl_lanes: the same agent from the reward with the lane terms charged per step, an ablation
+# that drives clean where CARLA's reward does not (docs/model-card.md).
 WEIGHTS = {"cil": ("cil", "cil.pt"), "pilotnet": ("pilotnet", "pilotnet.pt"),
-           "bc_small": ("rl", "bc_small.pt"), "rl": ("rl", "rl.pt"), **VARIANTS}
+           "bc_small": ("rl", "bc_small.pt"), "rl": ("rl", "rl.pt"),
+           "rl_lanes": ("rl", "rl_lanes.pt"), **VARIANTS}
 EXTERNAL = "external"       # the graph starts no driver; any contract-honouring node answers
 
 
@@ -62,6 +65,12 @@ def make_driver(spec: str) -> Driver:
         if holds_a2c(REWARD_WEIGHTS_FILE):
             return A2CDriver(REWARD_WEIGHTS_FILE, num_threads=1)
         return RLDriver(num_threads=1, from_reward=True)
+    if spec == "rl_lanes":
+        from .a2c import A2CDriver
+        from .learned import WEIGHTS_DIR
+        driver = A2CDriver(WEIGHTS_DIR / WEIGHTS[spec][1], num_threads=1)
+        driver.name = spec
+        return driver
     if spec == "bc_small":
         from .rl import RLDriver
         return RLDriver(num_threads=1)

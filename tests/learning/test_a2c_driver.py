@@ -144,6 +144,19 @@ def test_the_shipped_rl_weights_learned_from_reward_in_the_training_town_only():
     assert isinstance(make_driver("rl"), A2CDriver)
 
 
+def test_the_lanes_ablation_ships_as_its_own_driver_and_says_its_reward():
+    from adverse_ros.drivers.cards import card
+
+    d = make_driver("rl_lanes")
+    assert isinstance(d, A2CDriver) and d.name == "rl_lanes"
+    assert d.meta["reward"] == "carla-2017-lanes-level"          # not the paper's victim's
+    assert make_driver("rl").meta["reward"] == "carla-2017"
+    assert not {"town_b", "town02"} & set(d.meta["towns"])
+    c = card("rl_lanes")
+    assert c["training"]["reward"] == "carla-2017-lanes-level"
+    assert c["selection"]["label"] == f"a2c_{d.meta['env_steps']}"
+
+
 def test_the_learning_rate_anneals_to_zero_and_advantages_are_normalised(run):
     from stable_baselines3 import A2C
 
