@@ -67,7 +67,8 @@ OBSERVATIONS = ("driver", "gray84")
 ACTION_SETS = ("box", "carla9")          # carla9: the baseline's 9 discrete actions
 # dense: reward.py; carla: carla_reward.py; carla_level: the same with the lane terms
 # charged per step (carla_reward.py's ablation)
-REWARDS = ("dense", "carla", "carla_level")
+CARLA_LANES = {"carla": "change", "carla_level": "level"}   # reward_kind -> carla_reward lanes
+REWARDS = ("dense", *CARLA_LANES)
 RENDER_MODES = (None, "rgb_array")
 MAX_SPEED_MPS = 25.0
 TIME_LIMITS = ("truncate", "terminate")
@@ -217,11 +218,11 @@ class DrivingEnv(gymnasium.Env):
         self.frame = frame = self.world.step(control)
         st = frame.state
         self._route_idx, lane_offset = project(self._route, st.x, st.y, self._route_idx)
-        if self.cfg.reward_kind.startswith("carla"):
+        if self.cfg.reward_kind in CARLA_LANES:
             before = self._measurements(prev)
             self._damage += frame.infractions.collision_intensity
             terms = carla_reward(before, self._measurements(frame),
-                                 "level" if self.cfg.reward_kind == "carla_level" else "change")
+                                 CARLA_LANES[self.cfg.reward_kind])
         else:
             impact = frame.infractions.collision_intensity / self.cfg.world.vehicle.mass_kg
             terms = step_reward(self.cfg.reward, prev.distance_to_goal_m - frame.distance_to_goal_m,

@@ -46,7 +46,7 @@ from ...drivers.a2c import A2CAgent, GrayEncoder, load_agent
 from ...drivers.models import save_weights
 from ...envs.carla_reward import REWARD_VERSIONS
 from ...errors import AdverseError, ConfigError
-from ...envs.driving import EnvConfig, route_names
+from ...envs.driving import CARLA_LANES, EnvConfig, route_names
 from ...world.scene import view_texture_mb
 from ...world.simulator import WorldConfig
 from ...world.towns import load_town
@@ -134,9 +134,6 @@ def make_a2c(env, cfg: A2CConfig, seed: int = 0) -> A2C:
                policy_kwargs=dict(features_extractor_class=GrayFeatures, net_arch=[]))
 
 
-REWARD_KINDS = {"carla": "change", "carla_level": "level"}   # --reward -> carla_reward's lanes
-
-
 def actor_config(town: str, start_spread: float, reward_kind: str = "carla") -> EnvConfig:
     """An actor's env: its texture cap a quarter above what the town's routes show, so it
     never rebuilds its pybullet client. Town01's fifteen routes show 224 tiles (504 MB):
@@ -192,8 +189,8 @@ def train(run_dir: Path, steps: int, minutes: float, n_envs: int = 10, seed: int
     result (steps done, episodes, minutes, snapshots, what ships) also lands in
     run_dir/result.json. reward_kind "carla_level" is the lane-level ablation (carla_reward);
     a run continues only with the reward it began with."""
-    if reward_kind not in REWARD_KINDS:
-        raise ConfigError(f"reward {reward_kind!r}; valid: {', '.join(REWARD_KINDS)}")
+    if reward_kind not in CARLA_LANES:
+        raise ConfigError(f"reward {reward_kind!r}; valid: {', '.join(CARLA_LANES)}")
     # One learner thread: its batches are n_envs frames, and more threads beside the env
     # processes made it 5x slower on a loaded 2-core machine (bench/rl_train_speed.py).
     torch.set_num_threads(1)
@@ -213,7 +210,7 @@ def _train(run_dir, steps, minutes, n_envs, seed, towns, checkpoint_every, cfg, 
            snaps: Snapshots, start_spread: float, reward_kind: str) -> dict:
     ckpt, log = run_dir / "a2c.zip", run_dir / "episodes.jsonl"
     t0, interrupted = time.monotonic(), False
-    version = REWARD_VERSIONS[REWARD_KINDS[reward_kind]]
+    version = REWARD_VERSIONS[CARLA_LANES[reward_kind]]
     before = _run_reward(run_dir) if ckpt.exists() else None
     if before not in (None, version):
         raise ConfigError(f"{run_dir} learned from reward {before}, not {version}: continue it "
@@ -296,7 +293,7 @@ def main(argv=None) -> int:
                     help="which snapshot becomes run/rl_a2c.pt")
     ap.add_argument("--docs", default=None, help="also draw the curve as DOCS/rl_a2c_reward.png "
                     "(docs/training holds the shipped agent's: pass it when shipping)")
-    ap.add_argument("--reward", choices=tuple(REWARD_KINDS), default="carla",
+    ap.add_argument("--reward", choices=tuple(CARLA_LANES), default="carla",
                     help="carla: CARLA's (the paper's victim); carla_level: its lane and "
                     "sidewalk terms charged per step (an ablation)")
     ap.add_argument("--seed", type=int, default=0)
