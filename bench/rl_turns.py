@@ -1,5 +1,5 @@
 """How a reward-trained agent's training episodes end, by the way their route turns: the
-share of each infraction class, and whether leaving the lane bought the agent anything.
+share of each infraction class, and what the reward charged a snapshot for leaving its lane.
 
 Usage: python bench/rl_turns.py [--run training/rl_a2c] [--after 500830] [--before N]
            [--gamma 0.99] [--weights training/rl_a2c/snapshots/a2c_0600030.pt]
@@ -21,13 +21,14 @@ and sidewalk terms charged for it, summed plain and discounted, beside the dista
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from collections import defaultdict
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from adverse_ros.errors import ConfigError  # noqa: E402
+from adverse_ros.learning.rl.curves import read_run  # noqa: E402
 from adverse_ros.world.geometry import wrap_angle  # noqa: E402
 from adverse_ros.world.towns import load_town  # noqa: E402
 
@@ -50,7 +51,10 @@ def main(argv=None) -> int:
     ap.add_argument("--weights", type=Path, default=None,
                     help="an a2c snapshot to drive on the snapshot cells")
     args = ap.parse_args(argv)
-    rows = [json.loads(line) for line in (args.run / "episodes.jsonl").open()]
+    try:
+        rows, _ = read_run(args.run)
+    except ConfigError as exc:
+        sys.exit(f"rl_turns: {exc}")
     rows = [r for r in rows if r["timesteps"] > args.after
             and (args.before is None or r["timesteps"] <= args.before)]
     if not rows:
