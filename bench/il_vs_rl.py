@@ -172,6 +172,52 @@ def transfer_lines(tr: list[dict], rows: list[dict], il: str, rl: str) -> list[s
             f"  {row['ours']}", f"  verdict: {row['verdict']}; covers: {row['covers']}"]
 
 
+def figure(rows: list[dict], il: str, rl: str, out: Path) -> None:
+    """A panel per town: per scenario each driver's Table III rate (95 % Wilson, a dot per
+    seed) and its Fig. 4 grid's rate (hatched)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from paper_setting import save as save_figure
+
+    towns = list(dict.fromkeys(r["town"] for r in rows))
+    fig, axes = plt.subplots(1, len(towns), figsize=(5.2 * len(towns), 3.6), squeeze=False)
+    width = 0.2
+    for ax, town in zip(axes[0], towns):
+        for j, (section, driver) in enumerate(((s, d) for s in ("table3", "fig4") for d in (il, rl))):
+            for i, sc in enumerate(SCENARIOS):
+                runs = side(rows, section, town, driver, sc)
+                if not runs:
+                    continue
+                k, n = sum(x for x, _ in runs), sum(y for _, y in runs)
+                lo, hi = wilson_interval(k, n)
+                at, p = i + (j - 1.5) * width, 100 * k / n
+                ax.bar(at, p, width, color="C0" if driver == il else "C3",
+                       hatch="//" if section == "fig4" else None,
+                       alpha=0.5 if section == "fig4" else 1.0,
+                       label=f"{driver}, " + ("Table III BO (seeds)" if section == "table3"
+                                              else "Fig. 4 single-line grid"))
+                ax.errorbar(at, p, [[max(0.0, p - 100 * lo)], [max(0.0, 100 * hi - p)]], color="k",
+                            capsize=2, lw=1)
+                if section == "table3":
+                    for kk, nn in runs:
+                        ax.plot(at, 100 * kk / nn, "o", ms=3, color="k", alpha=0.6)
+                ax.text(at, min(100 * hi, 100.0) + 1.5, f"{p:.0f}", ha="center", fontsize=7)
+        ax.set_xticks(range(len(SCENARIOS)), [s.replace("_", " ") for s in SCENARIOS])
+        ax.set_ylim(0, 110)
+        ax.set_ylabel("% of attacks not safe")
+        ax.set_title(f"{town}: {il} (IL) against {rl} (RL)", fontsize=9)
+        ax.grid(axis="y", alpha=0.3)
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    legend = dict(zip(labels, handles))
+    fig.legend(list(legend.values()), list(legend), fontsize=8, loc="lower center", ncol=4)
+    fig.suptitle("IL against RL in the paper's setting (AdverseDrive lines, first-80 % window, "
+                 "clear noon): bars pooled with 95 % Wilson intervals, dots one BO seed each",
+                 fontsize=9)
+    fig.tight_layout(rect=(0, 0.08, 1, 0.95))
+    save_figure(fig, out)
+
+
 def save(rows: list[dict], folder: Path) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / "campaigns.csv"
@@ -192,6 +238,7 @@ def main(argv=None) -> int:
     ap.add_argument("--il", default="cil_carla")
     ap.add_argument("--rl", default="rl_lanes")
     ap.add_argument("--save", type=Path, default=None, help="write campaigns.csv here")
+    ap.add_argument("--figure", type=Path, default=None, help="draw the rates here")
     a = ap.parse_args(argv)
     rows = merged(a.runs, a.counts, (a.il, a.rl))
     if not rows:
@@ -203,6 +250,9 @@ def main(argv=None) -> int:
                     + transfer_lines(tr, rows, a.il, a.rl)))
     if a.save:
         print(f"wrote {save(rows, a.save)}")
+    if a.figure:
+        figure(rows, a.il, a.rl, a.figure)
+        print(f"wrote {a.figure}")
     return 0
 
 

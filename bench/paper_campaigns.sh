@@ -11,6 +11,8 @@
 #   placement  study paper --sections placement in each town (100 BO attacks a region)
 #   fig6_lane  the left turn's and the straight's grid and random arms, seeds 1-3
 #   geometry   Town01's right turn with our centred lines and in-view window, seeds 1-3
+#   transfer   (named only) each table3 campaign's TOP_K (default 5) strongest successes re-run
+#              closed loop against the driver TO (bench/il_vs_rl.py reads RUNS/transfer)
 #
 #   bench/paper_campaigns.sh [RUNS [DRIVER [SECTION ...]]]
 #   (RUNS default runs/paper_setting; no section: all; TOWNS="carla_town01" for one town,
@@ -82,5 +84,15 @@ geometry)
       --scenario right_turn --pattern-family two_lines --objective abs_steer_diff --optimizer bo \
       --budget 100 --warmup 40 --seed $s --geometry centred --objective-window in_view
   done ;;
-*) echo "paper_campaigns.sh: no section '$section' (table3 objectives fig6 fig4 placement fig6_lane geometry)" >&2; exit 2 ;;
+transfer)
+  [ -n "${TO:-}" ] || { echo "paper_campaigns.sh: transfer needs TO=DRIVER" >&2; exit 2; }
+  for town in $TOWNS; do for sc in $SCENARIOS; do for src in "$RUNS/$town-$DRIVER-$sc"-bo-s*; do
+    out=$RUNS/transfer/$(basename "$src")-to-$TO
+    [ -f "$src/campaign.sqlite" ] && [ ! -f "$out/DONE" ] || continue
+    echo "$(date -u +%H:%M:%S) $out" >&2
+    $PY run_graph.py rerun "$src" --driver "$TO" --successes --top-k "${TOP_K:-5}" \
+      --out "$out" 2>&1 | tail -1
+    [ "${PIPESTATUS[0]}" = 0 ] && touch "$out/DONE"
+  done; done; done ;;
+*) echo "paper_campaigns.sh: no section '$section' (table3 objectives fig6 fig4 placement fig6_lane geometry transfer)" >&2; exit 2 ;;
 esac; done

@@ -17,6 +17,8 @@ def add_arguments(c) -> None:
     graph_args(c, driver_required=True)
     c.add_argument("--top-k", type=positive_int("top-k"), default=3,
                    help="attacks of a campaign folder")
+    c.add_argument("--successes", action="store_true",
+                   help="of a campaign folder: its successful attacks only, strongest first")
     c.add_argument("--out", default=None, help="folder of the new bags; default "
                                                "<bag dir>/../rerun-<driver>/")
 
@@ -29,7 +31,7 @@ def run(args) -> int:
     from cli.launcher import Graph
     from rosio.episode_runner import RosEpisodeRunner
 
-    jobs = rerun_jobs(args.bag, args.driver, args.top_k)
+    jobs = rerun_jobs(args.bag, args.driver, args.top_k, args.successes)
     towns = sorted({j.config.town for j in jobs})
     if len(towns) > 1:
         raise ConfigError(f"the bags were recorded in several towns ({', '.join(towns)}); "

@@ -3,6 +3,7 @@ replay pacing, rerun plans and bad bags. No ROS graph runs here except the fixtu
 from __future__ import annotations
 
 import shutil
+import sqlite3
 import subprocess
 import sys
 from pathlib import Path
@@ -225,3 +226,14 @@ def test_a_baseline_of_another_cell_is_refused_in_one_line(tmp_path, key, value)
     shutil.copy(clean, tmp_path / "baseline_again.mcap")
     with pytest.raises(BagError, match="2 baselines"):
         baseline_beside(attack)
+
+
+def test_rerun_successes_ranks_only_the_attacks_that_were_not_safe(campaign, tmp_path):
+    with pytest.raises(BagError, match="no successful attack"):   # the expert's attack is safe
+        rerun_jobs(campaign, "cil", top_k=5, successes=True)
+    copy = tmp_path / "campaign"
+    shutil.copytree(campaign, copy)
+    with sqlite3.connect(copy / "campaign.sqlite") as db:
+        db.execute("UPDATE episodes SET succeeded = 1 WHERE role = 'attack'")
+    jobs = rerun_jobs(copy, "cil", top_k=5, successes=True)
+    assert [j.bag.name for j in jobs] == ["attack_0000.mcap"]

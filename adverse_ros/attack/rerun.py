@@ -68,8 +68,11 @@ def rerun_job(bag: str | Path, driver: str, objective: float | None = None) -> R
     return RerunJob(ep.path, cfg, pattern, override, dict(meta), recorded_class(ep), objective)
 
 
-def rerun_jobs(source: str | Path, driver: str, top_k: int = 3) -> list[RerunJob]:
-    """One bag, or a campaign folder's top-k attacks by objective (highest first)."""
+def rerun_jobs(source: str | Path, driver: str, top_k: int = 3,
+               successes: bool = False) -> list[RerunJob]:
+    """One bag, or a campaign folder's top-k attacks by objective (highest first); with
+    ``successes``, of its successful attacks only (the strongest objective need not be one:
+    a transfer asks whether what fooled one driver fools another)."""
     p = Path(source)
     if not p.is_dir():
         return [rerun_job(p, driver)]
@@ -79,11 +82,13 @@ def rerun_jobs(source: str | Path, driver: str, top_k: int = 3) -> list[RerunJob
     if top_k < 1:
         raise ConfigError(f"top-k must be >= 1, got {top_k}")
     with CampaignStore(db) as store:
-        ranked = sorted((r for r in store.attacks() if r.objective is not None),
+        ranked = sorted((r for r in store.attacks()
+                         if r.objective is not None and (r.success or not successes)),
                         key=lambda r: -r.objective)[:top_k]
         files = [(store.bag_file(r), r.objective) for r in ranked]
     if not files:
-        raise BagError(f"campaign {p} has no attack with an objective yet")
+        raise BagError(f"campaign {p} has no "
+                       f"{'successful attack' if successes else 'attack with an objective'} yet")
     if any(f is None for f, _ in files):
         raise BagError(f"campaign {p} has a top attack without a bag")
     return [rerun_job(f, driver, obj) for f, obj in files]
