@@ -15,10 +15,10 @@ transfer   `run_graph.py rerun CAMPAIGN --driver OTHER --top-k K --out DIR` fold
            (findings.transfer_rate: one transferred attack confirms, given 10 successful
            sources from 3 campaigns)
 
-Campaigns come from --runs (bench/paper_campaigns.sh RUNS DRIVER table3 fig4). A driver with
-none there comes from --counts, the per-seed counts this script writes with --save (the
-CIL's were copied from docs/bench/paper_setting.txt and paper_figures.txt at de67490, whose
-campaign folders are gone).
+Campaigns come from --runs (bench/paper_campaigns.sh RUNS DRIVER table3 fig4); a campaign
+(cell and seed) not there comes from --counts, the counts this script writes with --save
+(the CIL's were first copied from docs/bench/paper_setting.txt and paper_figures.txt at
+de67490, whose campaign folders are gone; the source column says which).
 
     .venv/bin/python bench/il_vs_rl.py --runs runs/paper_setting --save docs/study/il_vs_rl
 """
@@ -71,15 +71,15 @@ def read_counts(path: Path) -> list[dict]:
 
 
 def merged(runs: Path, counts: Path, drivers) -> list[dict]:
-    """The runs' rows, then the counts file's rows of any (section, town, driver, scenario)
-    the runs lack."""
+    """The runs' rows, then the counts file's rows of any campaign (section, town, driver,
+    scenario, seed) the runs lack."""
     rows = from_runs(runs, drivers)
     have = {cell(r) for r in rows}
     return rows + [r for r in read_counts(counts) if r["driver"] in drivers and cell(r) not in have]
 
 
 def cell(r: dict) -> tuple:
-    return r["section"], r["town"], r["driver"], r["scenario"]
+    return r["section"], r["town"], r["driver"], r["scenario"], str(r["seed"])
 
 
 def side(rows, section, town, driver, scenario=None) -> list[tuple[int, int]]:
@@ -132,10 +132,10 @@ def point_transfer(runs: Path, rows: list[dict], il: str, rl: str) -> list[str]:
     pts = {d: fig4_data(runs, d) for d in (il, rl)}
     lines = []
     for (town, _, sc), eps in sorted(pts[rl].items()):
-        mine = {p for p, c in eps if c != "safe"}
+        mine = {tuple(p) for p, c in eps if c != "safe"}
         other = pts[il].get((town, il, sc))
         if other is not None:
-            theirs = {p for p, c in other if c != "safe"}
+            theirs = {tuple(p) for p, c in other if c != "safe"}
         elif side(rows, "fig4", town, il, sc) and sum(k for k, _ in side(rows, "fig4", town, il, sc)) == 0:
             theirs = set()
         else:

@@ -1,4 +1,4 @@
-"""bench/il_vs_rl.py: campaigns on disk take precedence over the logged counts cell by cell,
+"""bench/il_vs_rl.py: campaigns on disk take precedence over the logged counts seed by seed,
 and the RL - IL verdict is decided over seeds."""
 import csv
 import importlib
@@ -23,18 +23,18 @@ def _counts(path: Path, rows) -> Path:
     return path
 
 
-def test_runs_shadow_logged_counts_per_cell(tmp_path, monkeypatch):
+def test_runs_shadow_logged_counts_per_campaign(tmp_path, monkeypatch):
     logged = [_row("cil_carla", "right_turn", s, 40) for s in (1, 2, 3)] + \
              [_row("cil_carla", "left_turn", s, 7) for s in (1, 2, 3)] + \
              [_row("someone_else", "left_turn", 1, 99)]
     counts = _counts(tmp_path / "campaigns.csv", logged)
-    fresh = [_row("cil_carla", "right_turn", s, 41) for s in (1, 2, 3)]
+    fresh = [_row("cil_carla", "right_turn", s, 41) for s in (1, 2)]
     monkeypatch.setattr(il_vs_rl, "from_runs", lambda runs, drivers: list(fresh))
     rows = il_vs_rl.merged(tmp_path, counts, ("cil_carla", "rl_lanes"))
     right = sorted(r["k"] for r in rows if r["scenario"] == "right_turn")
     left = sorted(r["k"] for r in rows if r["scenario"] == "left_turn")
-    assert right == [41, 41, 41]              # the runs' cell, not the log's
-    assert left == [7, 7, 7]                  # a cell the runs lack comes from the log
+    assert right == [40, 41, 41]              # the runs' seeds 1-2, the log's seed 3
+    assert left == [7, 7, 7]                  # campaigns the runs lack come from the log
     assert all(r["driver"] != "someone_else" for r in rows)
 
 
