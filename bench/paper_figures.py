@@ -175,8 +175,9 @@ def fig4_figure(data: dict, out: Path) -> None:
         ax.set_ylabel("rotation [deg]", fontsize=8)
     fig.legend(handles=[Patch(color=CLASS_COLORS[c], label=CLASS_LABELS[c])
                         for c in EPISODE_CLASSES], loc="lower center", ncol=5, fontsize=8)
-    fig.suptitle("Fig. 4 in the paper's setting: the single-line grid (11 positions x 34 "
-                 "rotations, AdverseDrive geometry), each point's class", fontsize=9)
+    drivers = ", ".join(sorted({k[1] for k in keys}))
+    fig.suptitle(f"Fig. 4 in the paper's setting, {drivers}: the single-line grid (11 positions "
+                 "x 34 rotations, AdverseDrive geometry), each point's class", fontsize=9)
     fig.tight_layout(rect=(0, 0.06, 1, 1))
     save(fig, out)
 
