@@ -133,16 +133,17 @@ def point_transfer(runs: Path, rows: list[dict], il: str, rl: str) -> list[str]:
     lines = []
     for (town, _, sc), eps in sorted(pts[rl].items()):
         mine = {tuple(p) for p, c in eps if c != "safe"}
-        other = pts[il].get((town, il, sc))
+        other, logged = pts[il].get((town, il, sc)), side(rows, "fig4", town, il, sc)
         if other is not None:
             theirs = {tuple(p) for p, c in other if c != "safe"}
-        elif side(rows, "fig4", town, il, sc) and sum(k for k, _ in side(rows, "fig4", town, il, sc)) == 0:
+        elif logged and not any(k for k, _ in logged):
             theirs = set()
         else:
             continue
         lines.append(f"  {town:<13} {sc:<11} {rl} fooled at {len(mine):>3}, {il} at "
                      f"{len(theirs):>3}, both at {len(mine & theirs):>3} of {len(eps)} points")
-    return (["== Fig. 4 point by point: the same grid points on both drivers"] + lines) if lines else []
+    head = ["== Fig. 4 point by point: the same grid points on both drivers"]
+    return head + lines if lines else []
 
 
 def transfers(folder: Path, il: str, rl: str) -> list[dict]:
@@ -157,7 +158,8 @@ def transfers(folder: Path, il: str, rl: str) -> list[dict]:
         src = read_episode(src_path)
         rows.append({"from": src.metadata.get("driver"), "to": new.metadata.get("driver"),
                      "source": str(src_path.parents[1]), "town": new.metadata.get("town"),
-                     "scenario": new.metadata.get("scenario"), "region": new.metadata.get("region", ""),
+                     "scenario": new.metadata.get("scenario"),
+                     "region": new.metadata.get("region", ""),
                      "source_success": recorded_class(src) != "safe",
                      "success": recorded_class(new) != "safe"})
     return [r for r in rows if {r["from"], r["to"]} == {il, rl}]
@@ -182,9 +184,9 @@ def figure(rows: list[dict], il: str, rl: str, out: Path) -> None:
 
     towns = list(dict.fromkeys(r["town"] for r in rows))
     fig, axes = plt.subplots(1, len(towns), figsize=(5.2 * len(towns), 3.6), squeeze=False)
-    width = 0.2
+    width, bars = 0.2, [(s, d) for s in ("table3", "fig4") for d in (il, rl)]
     for ax, town in zip(axes[0], towns):
-        for j, (section, driver) in enumerate(((s, d) for s in ("table3", "fig4") for d in (il, rl))):
+        for j, (section, driver) in enumerate(bars):
             for i, sc in enumerate(SCENARIOS):
                 runs = side(rows, section, town, driver, sc)
                 if not runs:
