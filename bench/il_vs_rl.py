@@ -48,19 +48,25 @@ FIELDS = ("section", "town", "driver", "scenario", "seed", "n", "k", "source")
 def from_runs(runs: Path, drivers) -> list[dict]:
     """One row per complete campaign of ``drivers`` under runs: Table III's BO seeds, Fig. 4's
     grids."""
-    rows = []
+    rows, where = [], shown(runs)
     for (town, driver), data in campaigns(runs).items():
         if driver in drivers:
             for sc, seeds in data.get(PAPER, {}).items():
                 rows += [{"section": "table3", "town": town, "driver": driver, "scenario": sc,
-                          "seed": s, "n": r["n"], "k": r["k"], "source": str(runs)}
+                          "seed": s, "n": r["n"], "k": r["k"], "source": where}
                          for s, r in sorted(seeds.items())]
     for driver in drivers:
         for (town, _, sc), eps in fig4_data(runs, driver).items():
             rows.append({"section": "fig4", "town": town, "driver": driver, "scenario": sc,
                          "seed": "", "n": len(eps), "k": sum(c != "safe" for _, c in eps),
-                         "source": str(runs)})
+                         "source": where})
     return rows
+
+
+def shown(path: Path) -> str:
+    """path relative to the repository where it lies inside it (the counts file is shared)."""
+    p = path.resolve()
+    return str(p.relative_to(REPO)) if p.is_relative_to(REPO) else str(path)
 
 
 def read_counts(path: Path) -> list[dict]:
@@ -157,11 +163,25 @@ def transfers(folder: Path, il: str, rl: str) -> list[dict]:
             continue
         src = read_episode(src_path)
         rows.append({"from": src.metadata.get("driver"), "to": new.metadata.get("driver"),
-                     "source": str(src_path.parents[1]), "town": new.metadata.get("town"),
+                     "source": shown(src_path.parents[1]), "town": new.metadata.get("town"),
                      "scenario": new.metadata.get("scenario"),
                      "region": new.metadata.get("region", ""),
                      "source_success": recorded_class(src) != "safe",
                      "success": recorded_class(new) != "safe"})
+    return [r for r in rows if {r["from"], r["to"]} == {il, rl}]
+
+
+TRANSFER_FIELDS = ("from", "to", "source", "town", "scenario", "region", "source_success",
+                   "success")
+
+
+def read_transfers(path: Path, il: str, rl: str) -> list[dict]:
+    """transfer.csv as --save wrote it (where the rerun folders are gone)."""
+    if not path.is_file():
+        return []
+    with open(path) as f:
+        rows = [{**r, "source_success": r["source_success"] == "True",
+                 "success": r["success"] == "True"} for r in csv.DictReader(f)]
     return [r for r in rows if {r["from"], r["to"]} == {il, rl}]
 
 
@@ -220,13 +240,14 @@ def figure(rows: list[dict], il: str, rl: str, out: Path) -> None:
     save_figure(fig, out)
 
 
-def save(rows: list[dict], folder: Path) -> Path:
+def save(rows: list[dict], folder: Path, name: str = "campaigns.csv",
+         fields=FIELDS) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
-    path = folder / "campaigns.csv"
+    path = folder / name
     with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, FIELDS)
+        w = csv.DictWriter(f, fields)
         w.writeheader()
-        w.writerows({k: r[k] for k in FIELDS} for r in rows)
+        w.writerows({k: r[k] for k in fields} for r in rows)
     return path
 
 
@@ -236,7 +257,8 @@ def main(argv=None) -> int:
     ap.add_argument("--counts", type=Path, default=COUNTS / "campaigns.csv",
                     help="per-seed counts of drivers whose campaigns --runs lacks")
     ap.add_argument("--transfers", type=Path, default=None,
-                    help="folder of rerun folders (default RUNS/transfer)")
+                    help="folder of rerun folders (default RUNS/transfer, else transfer.csv "
+                         "beside --counts)")
     ap.add_argument("--il", default="cil_carla")
     ap.add_argument("--rl", default="rl_lanes")
     ap.add_argument("--save", type=Path, default=None, help="write campaigns.csv here")
@@ -247,11 +269,14 @@ def main(argv=None) -> int:
         print(f"il_vs_rl: no campaigns of {a.il} or {a.rl} under {a.runs} or in {a.counts}",
               file=sys.stderr)
         return 2
-    tr = transfers(a.transfers or a.runs / "transfer", a.il, a.rl)
+    tr = transfers(a.transfers or a.runs / "transfer", a.il, a.rl) or \
+        read_transfers(a.counts.with_name("transfer.csv"), a.il, a.rl)
     print("\n".join(tables(rows, a.il, a.rl) + point_transfer(a.runs, rows, a.il, a.rl)
                     + transfer_lines(tr, rows, a.il, a.rl)))
     if a.save:
         print(f"wrote {save(rows, a.save)}")
+        if tr:
+            print(f"wrote {save(tr, a.save, 'transfer.csv', TRANSFER_FIELDS)}")
     if a.figure:
         figure(rows, a.il, a.rl, a.figure)
         print(f"wrote {a.figure}")

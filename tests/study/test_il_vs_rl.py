@@ -58,3 +58,18 @@ def test_saved_counts_read_back(tmp_path):
     back = il_vs_rl.read_counts(path)
     assert [(r["section"], r["driver"], r["n"], r["k"]) for r in back] == \
         [("table3", "rl_lanes", 100, 3), ("fig4", "cil_carla", 374, 0)]
+
+
+def test_saved_transfers_read_back_with_their_classes(tmp_path):
+    rows = [{"from": "rl_lanes", "to": "cil_carla", "source": "runs/x", "town": "t",
+             "scenario": "right_turn", "region": "curve", "source_success": True,
+             "success": False},
+            {"from": "cil_carla", "to": "rl_lanes", "source": "runs/y", "town": "t",
+             "scenario": "right_turn", "region": "curve", "source_success": True,
+             "success": True},
+            {"from": "cil", "to": "rl", "source": "runs/z", "town": "t",
+             "scenario": "right_turn", "region": "curve", "source_success": True,
+             "success": True}]
+    path = il_vs_rl.save(rows, tmp_path, "transfer.csv", il_vs_rl.TRANSFER_FIELDS)
+    back = il_vs_rl.read_transfers(path, "cil_carla", "rl_lanes")
+    assert [(r["from"], r["success"]) for r in back] == [("rl_lanes", False), ("cil_carla", True)]
