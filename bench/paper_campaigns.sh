@@ -72,10 +72,11 @@ fig4)
       --grid-resolution 11x34 --budget 374 --geometry adversedrive
   done; done ;;
 placement)
+  suffix=""; [ "$DRIVER" != cil_carla ] && suffix="_$DRIVER"    # a study folder is one driver's
   for town in $TOWNS; do
     others=$(echo carla_town01 town02 | tr ' ' '\n' | grep -vx "$town" | head -1)
     $PY run_graph.py study paper --sections placement --drivers "$DRIVER" --towns "$town,$others" \
-      --workers 2 --no-reports --out "runs/paper_placement_$town" 2>&1 | tail -3
+      --workers 2 --no-reports --out "runs/paper_placement_$town$suffix" 2>&1 | tail -3
   done ;;
 fig6_lane) arms left_turn 1 2 3; arms straight 1 2 3 ;;
 geometry)
