@@ -85,6 +85,15 @@ class Camera:
         eye = self.eye(pose)
         return _look_at(eye, eye + d, up)
 
+    def frustum_planes(self, pose: tuple[float, float, float]) -> np.ndarray:
+        """6 x 4: the frustum's planes (left, right, bottom, top, near, far) as inward unit
+        normals n and offsets d, a world point p inside all of them where n . p + d >= 0
+        (Gribb and Hartmann's rows of projection @ view)."""
+        m = self.projection @ self.view(pose)
+        planes = np.stack([m[3] + m[0], m[3] - m[0], m[3] + m[1], m[3] - m[1],
+                           m[3] + m[2], m[3] - m[2]])
+        return planes / np.linalg.norm(planes[:, :3], axis=1, keepdims=True)
+
     def in_view(self, pose: tuple[float, float, float], points_xy: np.ndarray) -> bool:
         """Whether any ground point (z = 0) is inside the frustum and within attack range."""
         eye = self.eye(pose)

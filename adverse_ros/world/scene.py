@@ -20,8 +20,9 @@ tile its original texture id back, so it renders the clean road exactly, and pai
 the road plane without parallax.
 
 A big town (``Town.view_m``: CARLA's Town01 has 524 tiles, about 1.2 GB of textures) loads
-its tiles per episode, those within view_m of the route (``show_area``), and parks the rest
-under the ground.
+its tiles per episode, those within view_m of the route (``show_area``), and hides the rest.
+Every render hides the buildings, poles and tiles outside the camera's frustum first
+(``culling``): TinyRenderer's cost grows with the bodies in the client, seen or not.
 """
 from __future__ import annotations
 
@@ -39,6 +40,7 @@ from pybullet_utils.bullet_client import BulletClient
 
 from ..errors import ConfigError
 from .camera import Camera
+from .culling import FrustumCuller
 from .roads import JUNCTION, LANE, ground_colors, tile_has_ground
 from .scenarios import CANVAS_PX, AttackRegion
 from .towns import Town
@@ -55,6 +57,7 @@ TILE_MB = TILE_TEXELS ** 2 * TEXTURE_MB_PER_TEXEL  # [MB] RSS of one loaded tile
 LAYERS = ("obstacles", "tiles", "grass")          # creation = draw order, cheapest first
 LEGACY_LAYERS = ("grass", "tiles", "obstacles")   # the order before (bench/render.py)
 GRASS_RGBA = (72 / 255, 104 / 255, 58 / 255, 1.0)
+POLE_RGBA = [0.35, 0.35, 0.38, 1.0]
 
 
 def cache_dir() -> Path:
@@ -142,13 +145,15 @@ def _canvas_pixel(region: AttackRegion, xy: np.ndarray) -> np.ndarray:
 
 
 class Scene:
-    """A pybullet DIRECT client holding one town. layers: the creation (= draw) order."""
+    """A pybullet DIRECT client holding one town. layers: the creation (= draw) order;
+    cull=False draws every body on every frame (the reference culling is measured against)."""
 
-    def __init__(self, town: Town, layers: tuple[str, ...] = LAYERS):
+    def __init__(self, town: Town, layers: tuple[str, ...] = LAYERS, cull: bool = True):
         if sorted(layers) != sorted(LAYERS):
             raise ConfigError(f"layers must order {', '.join(LAYERS)}, got {layers}")
         self.town = town
         self.client = BulletClient(connection_mode=p.DIRECT)
+        self.culler = FrustumCuller(self.client, enabled=cull)
         self._tmp = Path(tempfile.mkdtemp(prefix="adverse_ros_tex_"))
         self.texture_loads = 0
         self.texture_mb = 0.0                      # [MB] of textures loaded since the build
@@ -175,12 +180,11 @@ class Scene:
         return tex
 
     def _build_grass(self):
-        c = self.client
+        # One quad 1 cm under the tiles: the top of the slab it was, the same pixels, and
+        # 2 triangles to rasterise instead of 12 (0.45 ms of a 2.6 ms 84 x 84 Town01 frame).
         x0, y0, x1, y1 = self.town.network.bounds(margin_m=40.0)
-        grass = c.createVisualShape(p.GEOM_BOX, halfExtents=[(x1 - x0) / 2, (y1 - y0) / 2, 0.05],
-                                    rgbaColor=list(GRASS_RGBA))
-        c.createMultiBody(baseMass=0, baseVisualShapeIndex=grass,
-                          basePosition=[(x0 + x1) / 2, (y0 + y1) / 2, -0.06])
+        self.grass = _quad(self.client, np.array([[x0, y1], [x1, y1], [x1, y0], [x0, y0]]), -0.01)
+        self.client.changeVisualShape(self.grass, -1, rgbaColor=list(GRASS_RGBA))
 
     def _build_tiles(self):
         if not self.town.view_m:               # a big town loads its tiles per route (show_area)
@@ -194,13 +198,15 @@ class Scene:
                                   [tx + TILE_M, ty], [tx, ty]]), 0.0)
         tex = c.loadTexture(str(path))
         c.changeVisualShape(body, -1, textureUniqueId=tex, rgbaColor=[1, 1, 1, 1])
+        self.culler.add(body, (tx + TILE_M / 2, ty + TILE_M / 2, 0.0), TILE_M * math.sqrt(0.5),
+                        [1, 1, 1, 1])
         self.tiles[(round(tx / TILE_M), round(ty / TILE_M))] = {
             "body": body, "tex": tex, "path": path, "origin": (tx, ty), "rgb": None}
 
     def show_area(self, route_xy: np.ndarray) -> None:
         """Of a town with view_m, show the tiles within view_m of the route, loading those
-        not loaded yet, and park the others under the ground: what an episode sees depends
-        on its route alone. A town without view_m shows every tile all the time."""
+        not loaded yet, and hide the others: what an episode sees depends on its route
+        alone. A town without view_m shows every tile all the time."""
         if not self.town.view_m:
             return
         want = tiles_in_view(self.town, self._tile_grid(), route_xy)
@@ -211,10 +217,7 @@ class Scene:
                 self.texture_loads += 1
                 self.texture_mb += TILE_MB
         for key, t in self.tiles.items():
-            if t.get("shown", True) != (key in want):
-                self.client.resetBasePositionAndOrientation(
-                    t["body"], [0.0, 0.0, 0.0] if key in want else _PARKED, [0, 0, 0, 1])
-                t["shown"] = key in want
+            self.culler.allow(t["body"], key in want)
 
     def _build_obstacles(self):
         c = self.client
@@ -229,13 +232,16 @@ class Scene:
                                      basePosition=[b.x, b.y, 0.0],
                                      baseOrientation=c.getQuaternionFromEuler([0, 0, b.yaw]))
             c.changeVisualShape(body, -1, textureUniqueId=facades[b.color], rgbaColor=[1, 1, 1, 1])
+            self.culler.add(body, (b.x, b.y, b.size[2] / 2), 0.5 * math.hypot(*b.size), [1, 1, 1, 1])
             self.obstacles.append((body, f"building_{i}", b.x, b.y, 0.5 * math.hypot(*b.size[:2])))
         for i, pole in enumerate(self.town.poles):
             vis = c.createVisualShape(p.GEOM_CYLINDER, radius=pole.radius_m, length=pole.height_m,
-                                      rgbaColor=[0.35, 0.35, 0.38, 1])
+                                      rgbaColor=POLE_RGBA)
             col = c.createCollisionShape(p.GEOM_CYLINDER, radius=pole.radius_m, height=pole.height_m)
             body = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
                                      basePosition=[pole.x, pole.y, pole.height_m / 2])
+            self.culler.add(body, (pole.x, pole.y, pole.height_m / 2),
+                            math.hypot(pole.radius_m, pole.height_m / 2), POLE_RGBA)
             self.obstacles.append((body, f"pole_{i}", pole.x, pole.y, pole.radius_m))
         self._obstacle_xy = np.array([[o[2], o[3]] for o in self.obstacles])
         self._obstacle_r = np.array([o[4] for o in self.obstacles])
@@ -328,12 +334,12 @@ class Scene:
         for tile in [t for t in self._painted if t not in want]:
             t = self.tiles[tile]
             self.client.changeVisualShape(t["body"], -1, textureUniqueId=t["tex"],
-                                          rgbaColor=[1, 1, 1, 1])
+                                          rgbaColor=self.culler.colour(t["body"]))
             del self._painted[tile]
         for tile, tex in want.items():
-            tid = self._texture(tex)
-            self.client.changeVisualShape(self.tiles[tile]["body"], -1, textureUniqueId=tid,
-                                          rgbaColor=[1, 1, 1, 1])
+            tid, body = self._texture(tex), self.tiles[tile]["body"]
+            self.client.changeVisualShape(body, -1, textureUniqueId=tid,
+                                          rgbaColor=self.culler.colour(body))
             self._painted[tile] = tid
         self.decal_region = region if want else None
 
@@ -342,6 +348,7 @@ class Scene:
         """H x W x 3 uint8 RGB camera image."""
         cfg = camera.cfg
         h, w = cfg.height_px, cfg.width_px
+        self.culler.cull(camera.frustum_planes(pose))
         _, _, rgba, depth, _ = self.client.getCameraImage(
             w, h, camera.view(pose).T.ravel().tolist(),
             camera.projection.T.ravel().tolist(), renderer=p.ER_TINY_RENDERER, shadow=0,

@@ -58,3 +58,32 @@ def test_painting_loads_only_tiles_under_the_patch_and_counts_memory(world):
     assert set(scene._painted) <= set(scene.patch_texels(world.attack))
     world.set_decal(None)
     assert not scene._painted and scene.texture_loads == loads + n
+
+
+@pytest.mark.parametrize("town, scenarios", [("carla_town01", ("right_turn", "intersection_left")),
+                                             ("town_a", ("left_turn",))])
+def test_frustum_culling_draws_fewer_bodies_and_changes_no_pixel(world, town, scenarios):
+    """Along real trajectories, painted and clean, the culled scene (bodies coming into view
+    after being hidden, tiles retextured while hidden) renders what a scene that draws every
+    body renders, and draws a minority of its bodies."""
+    world.load_town(town)
+    reference = Scene(world.town, cull=False)
+    try:
+        for scenario in scenarios:
+            r = run_episode(world, ExpertDriver(), town, scenario)
+            poses = [f.state.pose for f in r.frames][::6]
+            reference.show_area(world.scenario.route.xy)
+            for canvas in (None, PATTERN):
+                world.set_decal(canvas)
+                reference.set_decal(world.attack, canvas)
+                drawn = []
+                for pose in poses:
+                    culled = world.scene.render(world.camera, pose, world.weather)
+                    drawn.append(world.scene.culler.cull(world.camera.frustum_planes(pose)))
+                    full = reference.render(world.camera, pose, world.weather)
+                    assert np.array_equal(culled, full), (scenario, canvas is None, pose)
+                total = reference.culler.cull(None)
+                assert max(drawn) < total / 2, (scenario, max(drawn), total)
+    finally:
+        world.set_decal(None)
+        reference.close()
