@@ -3,8 +3,8 @@ the same recorded poses, and how many frames are bit-identical.
 
 Poses: the expert drives every scenario of each --towns town in-process (before any clock).
 Each pose is then rendered by three scenes of the same town showing the same route's tiles:
-"before" (every body drawn, the grass the 12-triangle slab it was), "all bodies"
-(Scene(cull=False): the grass quad, every body drawn) and "culled" (Scene as shipped),
+"before" (Scene(cull=False) with the grass the 12-triangle slab it was: every body drawn),
+"culled, slab" (culling, the old grass) and "culled" (Scene as shipped: the grass a quad),
 interleaved pose by pose in a rotating order; the minimum of
 --repeats renders per pose is kept and the median over poses printed, wall and CPU
 (process_time). --sizes picks the camera sizes: 200x88 (the graph's) and 84x84 (the RL
@@ -19,7 +19,6 @@ import argparse
 import os
 import statistics
 import sys
-import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -27,13 +26,15 @@ import numpy as np
 import pybullet as p
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 from adverse_ros.closed_loop import run_episode  # noqa: E402
 from adverse_ros.drivers.expert import ExpertDriver  # noqa: E402
 from adverse_ros.world.camera import Camera  # noqa: E402
 from adverse_ros.world.scene import GRASS_RGBA, Scene  # noqa: E402
 from adverse_ros.world.simulator import World  # noqa: E402
+from render import timed  # noqa: E402
 
-VARIANTS = ("before", "all bodies", "culled")
+VARIANTS = ("before", "culled, slab", "culled")
 
 
 def slab_grass(scene: Scene) -> Scene:
@@ -59,17 +60,6 @@ def camera_of(world: World, size: str) -> Camera:
     return cam
 
 
-def timed(fn, repeats: int):
-    """(result, min wall s, min cpu s) over repeats calls."""
-    wall, cpu = [], []
-    for _ in range(repeats):
-        t, c = time.perf_counter(), time.process_time()
-        out = fn()
-        cpu.append(time.process_time() - c)
-        wall.append(time.perf_counter() - t)
-    return out, min(wall), min(cpu)
-
-
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--towns", nargs="+", default=["carla_town01", "town02", "town_a"])
@@ -81,11 +71,11 @@ def main() -> int:
     print(f"# python bench/culling.py {' '.join(sys.argv[1:])}; load average "
           f"{os.getloadavg()[0]:.1f}; min of {a.repeats} renders per pose, median over poses")
     print(f"{'town':<14}{'size':>8}{'poses':>7}{'bodies':>8}{'drawn':>7}{'before ms':>11}"
-          f"{'all ms':>8}{'culled ms':>11}{'culled/before CPU':>19}{'identical':>11}")
+          f"{'culled, slab ms':>17}{'culled ms':>11}{'culled/before CPU':>19}{'identical':>11}")
     for town in a.towns:
         world.load_town(town)
         scenes = {"before": slab_grass(Scene(world.town, cull=False)),
-                  "all bodies": Scene(world.town, cull=False), "culled": Scene(world.town)}
+                  "culled, slab": slab_grass(Scene(world.town)), "culled": Scene(world.town)}
         for size in a.sizes:
             cam = camera_of(world, size)
             t = {k: ([], []) for k in VARIANTS}
@@ -107,11 +97,11 @@ def main() -> int:
                     frames += 1
                     same += all(np.array_equal(shots["culled"], shots[k]) for k in VARIANTS)
                     drawn.append(scenes["culled"].culler.cull(cam.frustum_planes(pose)))
-                bodies = scenes["all bodies"].culler.cull(None)
+                bodies = scenes["before"].culler.cull(None)
             ms = {k: 1000 * statistics.median(v[0]) for k, v in t.items()}
             cpu = {k: statistics.median(v[1]) for k, v in t.items()}
             print(f"{town:<14}{size:>8}{frames:>7}{bodies:>8}{statistics.median(drawn):>7.0f}"
-                  f"{ms['before']:>11.2f}{ms['all bodies']:>8.2f}{ms['culled']:>11.2f}"
+                  f"{ms['before']:>11.2f}{ms['culled, slab']:>17.2f}{ms['culled']:>11.2f}"
                   f"{cpu['culled'] / cpu['before']:>19.2f}{f'{same}/{frames}':>11}")
         for s in scenes.values():
             s.close()

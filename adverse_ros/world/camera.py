@@ -71,6 +71,8 @@ class Camera:
         self.cfg = cfg
         self.projection = _perspective(cfg.fov_v_deg, cfg.width_px / cfg.height_px,
                                        cfg.near_m, cfg.far_m)
+        self._view_pose: tuple[float, float, float] | None = None
+        self._view = np.eye(4)
 
     def eye(self, pose: tuple[float, float, float]) -> np.ndarray:
         x, y, yaw = pose
@@ -78,12 +80,22 @@ class Camera:
                          self.cfg.z_m])
 
     def view(self, pose: tuple[float, float, float]) -> np.ndarray:
+        """The 4 x 4 view matrix (read-only). A frame asks for it three times (render, its
+        culling, the attack's in-view test): the last pose's is kept."""
+        key = (float(pose[0]), float(pose[1]), float(pose[2]))
+        if key != self._view_pose:
+            self._view, self._view_pose = self._look(key), key
+        return self._view
+
+    def _look(self, pose: tuple[float, float, float]) -> np.ndarray:
         yaw, pitch = pose[2], math.radians(self.cfg.pitch_deg)
         fwd = np.array([math.cos(yaw), math.sin(yaw), 0.0])
         d = math.cos(pitch) * fwd + np.array([0, 0, -math.sin(pitch)])
         up = math.sin(pitch) * fwd + np.array([0, 0, math.cos(pitch)])
         eye = self.eye(pose)
-        return _look_at(eye, eye + d, up)
+        m = _look_at(eye, eye + d, up)
+        m.flags.writeable = False
+        return m
 
     def frustum_planes(self, pose: tuple[float, float, float]) -> np.ndarray:
         """6 x 4: the frustum's planes (left, right, bottom, top, near, far) as inward unit

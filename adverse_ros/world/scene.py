@@ -180,8 +180,8 @@ class Scene:
         return tex
 
     def _build_grass(self):
-        # One quad 1 cm under the tiles: the top of the slab it was, the same pixels, and
-        # 2 triangles to rasterise instead of 12 (0.45 ms of a 2.6 ms 84 x 84 Town01 frame).
+        # One quad 1 cm under the tiles: the top face of the slab it was (the same pixels,
+        # bench/culling.py), 2 triangles to rasterise instead of 12.
         x0, y0, x1, y1 = self.town.network.bounds(margin_m=40.0)
         self.grass = _quad(self.client, np.array([[x0, y1], [x1, y1], [x1, y0], [x0, y0]]), -0.01)
         self.client.changeVisualShape(self.grass, -1, rgbaColor=list(GRASS_RGBA))
