@@ -41,6 +41,10 @@ VOLATILE_DEPTH = 1000     # publisher history of volatile topics: more than one 
 DISCOVERY_QUIET_S = 2.0
 SERVE_EVERY = 64          # messages between service checks when nothing paces the replay
 DISCOVERY_TIMEOUT_S = 10.0
+# A node's subscriptions can trail its name by more than the quiet time on a loaded machine
+# (seen on 2 cores under the test suite: a probe known for 2 s, none of its subscriptions
+# yet), so a node counts as discovered once it has been known this long.
+NODE_SETTLE_S = 5.0
 ACK_TIMEOUT_S = 10.0      # [s] for the readers to acknowledge a bag's first frame, and the end
 
 
@@ -155,18 +159,23 @@ class ReplayNode(Node):
         """Wait until every subscription already on the domain matched our publishers and
         discovery has shown nothing new for quiet_s [s], every other node with its endpoints
         (with expect_peers, also until some other node was seen: a loaded machine can take
-        longer than quiet_s to answer);
+        longer than quiet_s to answer), and every node known for NODE_SETTLE_S;
         at most timeout_s [s]. Returns (matched subscriptions, topic -> still unmatched,
         other nodes seen)."""
         start = last_change = time.monotonic()
         state = None
+        first_seen: dict[tuple[str, str], float] = {}
         while True:
             now = time.monotonic()
             matched = {t: p.get_subscription_count() for t, p in self.pubs.items()}
             pending, (peers, bare) = self.pending_readers(), self.peers()
             if (matched, pending, peers, bare) != state:
                 state, last_change = (matched, pending, peers, bare), now
-            settled = (not pending and not bare and now - last_change >= quiet_s
+            for node in self.get_node_names_and_namespaces():
+                first_seen.setdefault(node, now)
+            young = any(now - t < NODE_SETTLE_S for node, t in first_seen.items()
+                        if node != (self.get_name(), self.get_namespace()))
+            settled = (not pending and not bare and not young and now - last_change >= quiet_s
                        and (peers or not expect_peers))
             if settled or now - start >= timeout_s:
                 return sum(matched.values()), pending, peers
