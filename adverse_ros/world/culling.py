@@ -1,12 +1,13 @@
 """Frustum culling for pybullet's TinyRenderer.
 
 TinyRenderer pays for every body in the client on every frame, in view or not, and skips a
-body whose colour has alpha 0 (measured here: the same pixels, and CARLA's Town01 with 576
-bodies rendered at 84 x 84 in 2.5 ms instead of 5.2). So before each render the bodies whose
-bounding sphere lies wholly outside the camera's frustum get alpha 0, and their own colour
-back when they come into view. A sphere outside the frustum holds no geometry that could
-reach a pixel, so the frames are the ones an unculled render gives (tests/world/test_culling.py).
-Only bodies whose visibility changes are touched; the test itself is one matrix product.
+body whose colour has alpha 0 (measured here, bench/culling.py: the same pixels, and a
+CARLA Town01 frame at 84 x 84, 602 bodies, in 4.0 ms instead of 7.1). So before each render
+the bodies whose bounding sphere lies wholly outside the camera's frustum get alpha 0, and
+their own colour back when they come into view. A sphere outside the frustum holds no
+geometry that could reach a pixel, so the frames are the ones an unculled render gives
+(tests/world/test_scene.py). Only bodies whose visibility changes are touched; the test
+itself is one matrix product.
 """
 from __future__ import annotations
 
